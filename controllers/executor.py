@@ -1,11 +1,15 @@
 """Grasp execution as an explicit state machine on the simulated arm.
 
 PREGRASP (above the part) -> APPROACH (down the tool axis) -> CLOSE -> LIFT -> HOLD (1 s)
--> TRANSPORT (over the drop bin) -> PLACE (open) -> RETREAT (home).  Every Cartesian
-segment is planned as a straight line of IK waypoints (mink, robot-only model),
-played back with a minimum-jerk time law through the arm's position servos.  Each
-phase has a timeout; contacts of the robot with the tray, bin or table (other than
-fingertips on the floor) end the attempt as COLLISION.
+-> TRANSPORT (over the place target of the workcell) -> PLACE (down, open, up) -> RETREAT
+(home).  On a still surface every Cartesian segment is planned as a straight line of IK
+waypoints (mink, robot-only model), played back with a minimum-jerk time law through the
+arm's position servos.  On a running belt the part's pose is predicted from the belt speed
+and the time the arm needs to get there (interception, S3), and PREGRASP to LIFT follow the
+moving part: the commanded pose blends from the start to the moving goal with a
+minimum-jerk weight, IK is solved each control step, and the servo lag is fed forward.
+Each phase has a timeout; contacts of the robot with the workcell (other than fingertips
+on its floors) end the attempt as COLLISION.
 """
 
 from __future__ import annotations
@@ -20,9 +24,7 @@ from controllers.ik import ArmIK, rotation_angle, tool_down_pose
 from controllers.outcome import Attempt, Outcome, Phase
 from detector.candidates import GraspPose
 from sim import robot
-from sim.scene import BIN_CENTER, Scene
-
-FLOOR_GEOMS = ("tray_floor", "table", "bin_floor")
+from sim.scene import Scene
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,11 +90,19 @@ class GraspExecutor:
         self.robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
         finger_bodies = {m.body("left_finger").id, m.body("right_finger").id}
         self.finger_geom = np.array([m.geom_bodyid[g] in finger_bodies for g in range(m.ngeom)])
-        part_geoms = {g for p in self.scene.parts for g in p.geom_ids}
-        self.env_geom = np.array([(not self.robot_geom[g]) and g not in part_geoms for g in range(m.ngeom)])
+        movable = {g for p in self.scene.parts for g in p.geom_ids}
+        movable |= {g for g in range(m.ngeom) if m.geom_bodyid[g] in set(self.scene.clutter_body_ids)}
+        self.env_geom = np.array([(not self.robot_geom[g]) and g not in movable for g in range(m.ngeom)])
         self.floor_geom = np.zeros(m.ngeom, bool)
-        for name in FLOOR_GEOMS:
+        for name in self.scene.cell.floor_geoms:
             self.floor_geom[m.geom(name).id] = True
+        self.left_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body("left_finger").id}
+        self.right_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body("right_finger").id}
+        self.part_of_geom = np.full(m.ngeom, -1)
+        for p in self.scene.parts:
+            self.part_of_geom[list(p.geom_ids)] = p.index
+        act = self.scene.arm_actuators
+        self.lag_s = -m.actuator_biasprm[act, 2] / m.actuator_gainprm[act, 0]  # kv / kp per arm servo
         self.pad_ids = [m.geom(n).id for n in robot.PAD_GEOMS]
         self.finger_qadr = [m.joint(j).qposadr[0] for j in robot.FINGER_JOINTS]
         self.tcp_site = m.site(robot.TCP_SITE).id
@@ -195,18 +205,33 @@ class GraspExecutor:
             self._step(phase)
 
     # ---- state machine ---------------------------------------------------------------
-    def _held(self, part) -> bool:
+    def _pinched(self) -> set[int]:
+        """Instances touched by both fingers now."""
         d = self.scene.data
-        dist = np.linalg.norm(d.xpos[part.body_id] - d.site_xpos[self.tcp_site])
-        return bool(dist < 0.03 and d.xpos[part.body_id][2] > self._z0[part.index] + 0.02)
+        left, right = set(), set()
+        for c in d.contact[: d.ncon]:
+            for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                inst = self.part_of_geom[b]
+                if inst >= 0:
+                    if a in self.left_geoms:
+                        left.add(int(inst))
+                    elif a in self.right_geoms:
+                        right.add(int(inst))
+        return left & right
 
     def _lifted(self) -> list[int]:
         d = self.scene.data
+        pinched = self._pinched()
         return [p.index for p in self.scene.parts
-                if d.xpos[p.body_id][2] >= self._z0[p.index] + 0.05 and self._held(p)]
+                if d.xpos[p.body_id][2] >= self._z0[p.index] + 0.05 and p.index in pinched]
 
-    def execute(self, grasp: GraspPose, target_instance: int | None) -> Attempt:
-        """Run one attempt.  target_instance: the part the proposer meant (for WRONG_PART)."""
+    def execute(self, grasp: GraspPose, target_instance: int | None, surface_velocity=None,
+                t_observed: float | None = None, place_class: str | None = None) -> Attempt:
+        """Run one attempt.  target_instance: the part the proposer meant (for WRONG_PART).
+        place_class: the class the detector saw, which picks the place target (default: the true one).
+
+        surface_velocity: (3,) m/s of the surface the part rides on (a belt's speed, known to the
+        cell controller); with t_observed (s, the frame's time) the grasp is intercepted."""
         if id(self.scene.model) != self._model_id:
             self._bind()
         cfg = self.config
@@ -215,29 +240,33 @@ class GraspExecutor:
         self._q_cmd = None
         d = self.scene.data
         self._z0 = {p.index: float(d.xpos[p.body_id][2]) for p in self.scene.parts}
+        v = np.zeros(3) if surface_velocity is None else np.asarray(surface_velocity, dtype=float)
+        moving = bool(np.linalg.norm(v) > 1e-6)
+        t_obs = float(d.time if t_observed is None else t_observed)
         phase = Phase.PREGRASP
         attempt = Attempt(Outcome.SUCCESS, "", phase, target_instance)
         try:
             T_grasp = self._equivalent_grasp(grasp.T_world_grasp)
-            p = T_grasp[:3, 3]
-            if not (0.2 <= np.hypot(p[0], p[1]) <= 0.85 and -0.01 <= p[2] <= 0.6):
-                raise _Abort(Outcome.UNREACHABLE, f"grasp at {np.round(p, 3).tolist()} m is outside the workspace")
+            self._check_reach(T_grasp[:3, 3])
             opening = min(robot.GRIPPER_STROKE, grasp.width_m + 2 * cfg.opening_margin)
             T_pre = T_grasp.copy()
             T_pre[:3, 3] += T_grasp[:3, 2] * -cfg.pregrasp_height
             d.ctrl[self.scene.gripper_actuator] = opening
-            self._move(phase, T_pre, cfg.speed)
-            phase = Phase.APPROACH
-            self._move(phase, T_grasp, cfg.approach_speed, require_reach=False)
-            phase = Phase.CLOSE
-            self._gripper(phase, robot.GRIPPER_CLOSED_CTRL, cfg.close_s)
-            attempt.grip_width_m = self.grip_width()
-            if attempt.grip_width_m < 0.0008:
-                raise _Abort(Outcome.MISSED, "fingers closed on nothing")
-            phase = Phase.LIFT
             T_lift = T_grasp.copy()
             T_lift[2, 3] += cfg.lift_height
-            self._move(phase, T_lift, cfg.approach_speed * 2, require_reach=False)
+            if moving:
+                T_lift = self._intercept(T_pre, T_grasp, v, t_obs, cfg)
+                phase = Phase.LIFT
+            else:
+                self._move(phase, T_pre, cfg.speed)
+                phase = Phase.APPROACH
+                self._move(phase, T_grasp, cfg.approach_speed, require_reach=False)
+                phase = Phase.CLOSE
+                self._gripper(phase, robot.GRIPPER_CLOSED_CTRL, cfg.close_s)
+                self._check_closed(attempt)
+                phase = Phase.LIFT
+                self._move(phase, T_lift, cfg.approach_speed * 2, require_reach=False)
+            attempt.grip_width_m = self.grip_width()
             lifted = self._lifted()
             attempt.lifted_instances = lifted
             self._judge_lift(lifted, target_instance)
@@ -248,14 +277,22 @@ class GraspExecutor:
                 self._step(phase)
             phase = Phase.TRANSPORT
             self._watch = lambda: self._ensure_held(held, Phase.TRANSPORT)
-            T_bin = tool_down_pose(np.array([BIN_CENTER[0], BIN_CENTER[1], cfg.transport_height]),
-                                   float(np.arctan2(T_lift[1, 0], T_lift[0, 0])))
-            self._move(phase, self._equivalent_grasp(T_bin), cfg.speed, require_reach=False)
-            self._watch = None
+            target = self.scene.cell.place_target(self.scene, held, place_class or held.type.class_name)
+            yaw = float(np.arctan2(T_lift[1, 0], T_lift[0, 0])) if target.yaw is None else target.yaw
+            T_over = self._equivalent_grasp(tool_down_pose(np.array([*target.xy, cfg.transport_height]), yaw))
+            self._move(phase, T_over, cfg.speed, require_reach=target.yaw is not None)
             phase = Phase.PLACE
-            self._gripper(phase, robot.GRIPPER_STROKE, 0.6)
-            if not self.scene.in_drop_bin(held):
-                raise _Abort(Outcome.PLACE_FAIL, "released part did not land in the drop bin")
+            if target.release_z < cfg.transport_height - 1e-3:
+                self._watch = lambda: self._ensure_held(held, Phase.PLACE)
+                T_release = T_over.copy()
+                T_release[2, 3] = target.release_z
+                self._move(phase, T_release, cfg.approach_speed, require_reach=False)
+            self._watch = None
+            self._gripper(phase, opening, 0.5)
+            self._move(phase, T_over, cfg.approach_speed * 2, require_reach=False)
+            failure = self.scene.cell.judge_place(self.scene, held)
+            if failure:
+                raise _Abort(Outcome.PLACE_FAIL, failure)
             attempt.reason = "lifted, held and placed"
             if cfg.retreat:
                 phase = Phase.RETREAT
@@ -265,6 +302,79 @@ class GraspExecutor:
         attempt.phase = phase
         attempt.phase_s = dict(self._phase_time)
         return attempt
+
+    def _check_reach(self, p: np.ndarray) -> None:
+        if not (0.2 <= np.hypot(p[0], p[1]) <= 0.85 and -0.01 <= p[2] <= 0.6):
+            raise _Abort(Outcome.UNREACHABLE, f"grasp at {np.round(p, 3).tolist()} m is outside the workspace")
+
+    def _check_closed(self, attempt: Attempt) -> None:
+        attempt.grip_width_m = self.grip_width()
+        if attempt.grip_width_m < 0.0008:
+            raise _Abort(Outcome.MISSED, "fingers closed on nothing")
+
+    # ---- interception of a moving part -----------------------------------------------------
+    def _intercept(self, T_pre: np.ndarray, T_grasp: np.ndarray, v: np.ndarray, t_obs: float, cfg) -> np.ndarray:
+        """PREGRASP to LIFT on a part riding at velocity v (m/s), its grasp observed at t_obs.
+        Returns the lift pose reached."""
+        d = self.scene.data
+
+        def moving(T: np.ndarray):
+            def at(t: float) -> np.ndarray:
+                out = T.copy()
+                out[:3, 3] += v * (t - t_obs)
+                return out
+            return at
+
+        pre_at, grasp_at = moving(T_pre), moving(T_grasp)
+        T_now = self.tcp_pose()
+        duration = 0.5
+        for _ in range(3):  # fixed point: time to reach where the part will be when the arm gets there
+            T_goal = pre_at(d.time + duration)
+            self._check_reach(T_goal[:3, 3])
+            res = self.ik.solve(T_goal, self.q_arm, q_posture=self.q_arm)
+            if not res.converged:
+                raise _Abort(Outcome.IK_FAIL, "no IK solution at the interception point")
+            dist = float(np.linalg.norm(T_goal[:3, 3] - T_now[:3, 3]))
+            duration = max(0.3, 1.875 * dist / cfg.speed, 1.875 * float(np.abs(res.q - self.q_arm).max()) / 1.5)
+        self._check_reach(grasp_at(d.time + duration + 1.0)[:3, 3])
+        self._track(Phase.PREGRASP, lambda t: T_now, pre_at, duration)
+        approach = max(0.3, 1.875 * cfg.pregrasp_height / cfg.approach_speed)
+        self._track(Phase.APPROACH, pre_at, grasp_at, approach)
+        self._track(Phase.CLOSE, grasp_at, grasp_at, cfg.close_s, grip_to=robot.GRIPPER_CLOSED_CTRL)
+        attempt_width = self.grip_width()
+        if attempt_width < 0.0008:
+            raise _Abort(Outcome.MISSED, "fingers closed on nothing")
+        T_lift = grasp_at(d.time + 0.3)
+        T_lift[2, 3] += cfg.lift_height
+        self._track(Phase.LIFT, grasp_at, lambda t: T_lift, max(0.4, 1.875 * cfg.lift_height / (2 * cfg.approach_speed)))
+        self._q_cmd = None
+        return T_lift
+
+    def _track(self, phase: Phase, start_at, goal_at, duration: float, grip_to: float | None = None) -> None:
+        """Follow T(t) = blend(start_at(t), goal_at(t), s) with s the minimum-jerk weight over `duration` s;
+        IK each control step, servo lag fed forward.  grip_to: ramp the gripper to this opening meanwhile."""
+        d, cfg = self.scene.data, self.config
+        act, grip = self.scene.arm_actuators, self.scene.gripper_actuator
+        steps = max(1, int(np.ceil(duration / cfg.control_dt)))
+        t0, g0 = d.time, float(d.ctrl[grip])
+        q_prev = self._q_cmd if self._q_cmd is not None else self.q_arm
+        for k in range(1, steps + 1):
+            t = t0 + k * cfg.control_dt
+            s = float(_min_jerk(np.array(k / steps)))
+            A, B = start_at(t), goal_at(t)
+            T = np.eye(4)
+            T[:3, 3] = (1 - s) * A[:3, 3] + s * B[:3, 3]
+            T[:3, :3] = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A[:3, :3], B[:3, :3]])))([s]).as_matrix()[0]
+            res = self.ik.solve(T, q_prev, q_posture=q_prev)
+            if not res.converged:
+                raise _Abort(Outcome.IK_FAIL, f"IK lost the moving part in {phase.value}")
+            d.ctrl[act] = res.q + self.lag_s * (res.q - q_prev) / cfg.control_dt
+            if grip_to is not None:
+                d.ctrl[grip] = g0 + (grip_to - g0) * min(1.0, k / steps * 1.5)
+            q_prev = res.q
+            self._step(phase)
+        self._q_cmd = q_prev
+        d.ctrl[act] = q_prev
 
     def go_home(self) -> None:
         """Open the gripper and drive the arm back to the home pose (after any attempt)."""
@@ -295,7 +405,7 @@ class GraspExecutor:
             raise _Abort(Outcome.WRONG_PART, f"lifted part {lifted[0]} instead of part {target}")
 
     def _ensure_held(self, part, phase: Phase) -> None:
-        if not self._held(part):
+        if part.index not in self._pinched():
             raise _Abort(Outcome.SLIP, f"part dropped during {phase.value}")
 
     def _equivalent_grasp(self, T: np.ndarray) -> np.ndarray:

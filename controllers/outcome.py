@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 class Outcome(enum.Enum):
     SUCCESS = "SUCCESS"
+    SKIPPED = "SKIPPED"  # a part the task does not want was rightly left alone (a success)
+    WRONG_SKIP = "WRONG_SKIP"  # a part the task wants was left alone
     MISSED = "MISSED"  # nothing between the fingers after closing
     WRONG_PART = "WRONG_PART"  # another part (or more than one) was lifted
     CENTER_OFFSET = "CENTER_OFFSET"  # missed, and the proposed centre was off the part
@@ -16,12 +18,12 @@ class Outcome(enum.Enum):
     IK_FAIL = "IK_FAIL"  # no joint path to the pose
     UNREACHABLE = "UNREACHABLE"  # the pose lies outside the arm's workspace
     TIMEOUT = "TIMEOUT"  # a phase did not finish in time
-    PLACE_FAIL = "PLACE_FAIL"  # released outside the drop bin
+    PLACE_FAIL = "PLACE_FAIL"  # released, but not where the task wants it (bin, class bin, nest)
     SIM_INVALID = "SIM_INVALID"  # the simulation became unstable or warned
 
     @property
     def is_success(self) -> bool:
-        return self is Outcome.SUCCESS
+        return self in (Outcome.SUCCESS, Outcome.SKIPPED)
 
 
 class Phase(enum.Enum):

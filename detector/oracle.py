@@ -16,7 +16,6 @@ from detector.footprint import column_tops
 from sim.camera import Frame, horizontal_axis
 from sim.labels import PartLabel, ground_truth
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
-from sim.scene import TOP_CAMERA
 
 FREE_JAW_ANGLES = np.linspace(0.0, np.pi, 12, endpoint=False)
 MIN_VISIBILITY = 0.3
@@ -29,7 +28,7 @@ TIE_BREAK = 0.05
 class OracleProposer:
     name = "oracle"
 
-    def __init__(self, *, noise_px: float = 0.0, seed: int = 0, camera: str = TOP_CAMERA) -> None:
+    def __init__(self, *, noise_px: float = 0.0, seed: int = 0, camera: str | None = None) -> None:
         if noise_px < 0:
             raise ValueError(f"noise_px must be >= 0, got {noise_px}")
         self.noise_px = noise_px
@@ -74,7 +73,7 @@ class OracleProposer:
             return list(frame.labels)
         if self.scene is None:
             raise RuntimeError("OracleProposer needs reset(scene) first, or frames that carry their labels")
-        return ground_truth(self.scene, frame, self.camera)
+        return ground_truth(self.scene, frame, self.camera or self.scene.camera)
 
     def propose(self, frame: Frame) -> list[GraspCandidate]:
         candidates = []

@@ -20,7 +20,7 @@ from experiments.results import write_json_atomic, write_text_atomic
 from experiments.trials import TrialSpec, run_trials
 from sim.config import scene_config
 from sim.robot import HOME_QPOS
-from sim.scene import TOP_CAMERA, TRAY_CENTER, TRAY_FLOOR_Z, Scene
+from sim.scene import TOP_CAMERA, Scene
 
 
 def _timeit(fn, n: int) -> float:
@@ -55,7 +55,7 @@ def bench_ik(n: int = 50, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     times, converged = [], 0
     for _ in range(n):
-        p = np.array([*(TRAY_CENTER + rng.uniform(-0.12, 0.12, 2)), rng.uniform(TRAY_FLOOR_Z, 0.3)])
+        p = np.array([*(scene.cell.pick_centre + rng.uniform(-0.12, 0.12, 2)), rng.uniform(scene.cell.floor_z, 0.3)])
         T = tool_down_pose(p, rng.uniform(-np.pi / 2, np.pi / 2))
         t = time.perf_counter()
         res = ik.solve(T, HOME_QPOS)

@@ -241,8 +241,8 @@ def _cmd_render(args) -> int:
     scene = Scene(config)
     try:
         scene.reset(args.seed)
-        frame = scene.observe(TOP_CAMERA)
-        labels = ground_truth(scene, frame, TOP_CAMERA)
+        frame = scene.observe()
+        labels = ground_truth(scene, frame, scene.camera)
         oracle = OracleProposer()
         oracle.reset(scene)
         best = next(iter(oracle.propose(frame)), None)

@@ -25,7 +25,7 @@ from experiments import dataset
 from experiments.results import claim_run_folder, write_json_atomic
 from sim.config import SceneConfig
 from sim.labels import ground_truth
-from sim.scene import TOP_CAMERA, Scene
+from sim.scene import Scene
 
 FRAME_DT = 1.0 / 30.0
 SPLIT_MODES = ("sequence", "object")
@@ -123,8 +123,8 @@ class _SequenceWriter:
             if k:
                 for _ in range(n_sub):
                     mujoco.mj_step(m, d)
-            frame = scene.observe(TOP_CAMERA)
-            labels = ground_truth(scene, frame, TOP_CAMERA)
+            frame = scene.observe()
+            labels = ground_truth(scene, frame, scene.camera)
             dataset.write_frame(self.root, dataset.frame_id(sequence, k), frame, labels, sequence, split,
                                 self.spec.float_depth)
         return self.spec.frames_in(sequence)

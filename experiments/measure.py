@@ -16,7 +16,7 @@ from detector.classical.depth_repair import repair_depth
 from experiments.evaluation import angle_difference
 from sim.config import SceneConfig
 from sim.labels import ground_truth
-from sim.scene import TOP_CAMERA, TRAY_CENTER, Scene
+from sim.scene import Scene
 
 ANGLES_DEG = (45, 90, 135, 180)
 
@@ -38,11 +38,11 @@ def measure_angles(part_type: str = "screw_M5x20", repeats: int = 30, seed: int 
             for _ in range(repeats):
                 scene.build(int(rng.integers(2**31)))
                 # Image +v is world -y, so an image angle theta is a world yaw of -theta.
-                xy = TRAY_CENTER + rng.uniform(-0.08, 0.08, 2)
+                xy = scene.cell.pick_centre + rng.uniform(-0.08, 0.08, 2)
                 scene.place_part(0, xy, -np.deg2rad(deg) + rng.normal(0, np.deg2rad(1.0)))
                 scene.settle()
-                frame = scene.observe(TOP_CAMERA)
-                label = ground_truth(scene, frame, TOP_CAMERA)[0]
+                frame = scene.observe()
+                label = ground_truth(scene, frame, scene.camera)[0]
                 truth = (label.angle + np.pi / 2) % np.pi  # the jaw goes across the axis
                 box = _padded(label.box, 3, frame.shape)
                 gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
@@ -60,8 +60,8 @@ def _scenes(frames: int, seed: int, parts: int):
     try:
         for k in range(frames):
             scene.reset(int(np.random.SeedSequence([seed, k]).generate_state(1)[0]))
-            frame = scene.observe(TOP_CAMERA)
-            yield frame, [lab for lab in ground_truth(scene, frame, TOP_CAMERA) if lab.box is not None]
+            frame = scene.observe()
+            yield frame, [lab for lab in ground_truth(scene, frame, scene.camera) if lab.box is not None]
     finally:
         scene.close()
 

@@ -24,8 +24,9 @@ from detector.proposer import make_proposer
 from experiments import results
 from experiments.metrics import format_table, summarize
 from sim.config import SceneConfig
+from sim.catalog import CLASS_NAMES
 from sim.labels import ground_truth
-from sim.scene import TOP_CAMERA, Scene
+from sim.scene import Scene
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,6 +41,7 @@ class TrialSpec:
 
     def __post_init__(self) -> None:
         make_proposer(self.proposer, **self.proposer_args)  # validates name and arguments
+        Scene(self.scene_config).sample_layout(np.random.default_rng(0))  # the parts fit (else a clear error)
 
     def trial_seed(self, index: int) -> int:
         """Seed of trial `index`, derived from the run seed (independent streams)."""
@@ -65,15 +67,17 @@ class TrialRunner:
         scene = self.scene
         scene.reset(seed)
         self.proposer.reset(scene)
-        frame = scene.observe(TOP_CAMERA)
+        frame = scene.observe()
         t_detect = time.perf_counter()
         candidates = self.proposer.propose(frame)
         detect_s = time.perf_counter() - t_detect
         row = {"trial": index, "seed": seed, "scene": self.spec.scene, "proposer": self.spec.proposer,
                "n_candidates": len(candidates), "detect_s": detect_s}
-        labels = ground_truth(scene, frame, TOP_CAMERA)
+        labels = ground_truth(scene, frame, scene.camera)
         if not candidates:
-            row.update(outcome=Outcome.MISSED.value, reason="no grasp candidate", success=False,
+            wanted = [lab for lab in labels if lab.box is not None and scene.cell.wants(lab.class_name)]
+            outcome = Outcome.MISSED if wanted else Outcome.SKIPPED
+            row.update(outcome=outcome.value, reason="no grasp candidate", success=outcome.is_success,
                        target_type=None, target_class=None, center_error_px=None, center_error_mm=None)
         else:
             best = candidates[0]
@@ -81,22 +85,32 @@ class TrialRunner:
             label = labels[target] if target is not None else None
             err_px = float(np.hypot(best.u - label.center_uv[0], best.v - label.center_uv[1])) if label else None
             err_mm = 1000 * err_px * label.center_depth / frame.K[0, 0] if label else None
-            try:
-                grasp = lift(best, frame)
-            except ValueError as e:
-                attempt = None
-                row.update(outcome=Outcome.MISSED.value, reason=str(e), phase="PREGRASP")
+            seen_class = CLASS_NAMES[best.class_id] if 0 <= best.class_id < len(CLASS_NAMES) else None
+            attempt = None
+            if not scene.cell.wants(seen_class):
+                wanted = label is not None and scene.cell.wants(label.class_name)
+                outcome = Outcome.WRONG_SKIP if wanted else Outcome.SKIPPED
+                row.update(outcome=outcome.value, phase="PREGRASP",
+                           reason=f"detected {seen_class}, which the task does not pick")
             else:
-                attempt = GraspExecutor(scene, self.ik).execute(grasp, target)
-                outcome, reason = attempt.outcome, attempt.reason
-                if outcome is Outcome.MISSED and label and err_mm is not None and err_mm > 500 * label.width_m:
-                    outcome, reason = Outcome.CENTER_OFFSET, f"proposed centre {err_mm:.1f} mm off the part ({reason})"
-                row.update(attempt.to_dict(), outcome=outcome.value, reason=reason)
+                try:
+                    grasp = lift(best, frame)
+                except ValueError as e:
+                    row.update(outcome=Outcome.MISSED.value, reason=str(e), phase="PREGRASP")
+                else:
+                    attempt = GraspExecutor(scene, self.ik).execute(
+                        grasp, target, surface_velocity=scene.cell.surface_velocity(), t_observed=frame.time,
+                        place_class=seen_class)
+                    outcome, reason = attempt.outcome, attempt.reason
+                    if outcome is Outcome.MISSED and label and err_mm is not None and err_mm > 500 * label.width_m:
+                        outcome, reason = Outcome.CENTER_OFFSET, f"proposed centre {err_mm:.1f} mm off the part ({reason})"
+                    row.update(attempt.to_dict(), outcome=outcome.value, reason=reason)
             row.update(
-                success=row["outcome"] == Outcome.SUCCESS.value,
+                success=Outcome(row["outcome"]).is_success,
                 target_instance=target,
                 target_type=label.type_name if label else None,
                 target_class=label.class_name if label else None,
+                detected_class=seen_class,
                 target_visibility=label.visibility if label else None,
                 center_error_px=err_px, center_error_mm=err_mm,
                 candidate={"u": best.u, "v": best.v, "angle": best.angle, "width_px": best.width_px,

@@ -1,103 +1,19 @@
-"""Part catalog: real industrial small parts with their standard dimensions.
+"""Part catalog: industrial small parts, screwdriver bits and household objects with real sizes.
 
-Every part type is axisymmetric about its local +z axis.  A part type carries its
-collision primitives (which keep holes: a washer is a ring of boxes), its grasp
-frame (centre on the axis, jaw across the axis) and its class id.
-
-Units: metres and kilograms; steel density 7850 kg/m^3.
+Sizes follow the named standards (tables below, millimetres as printed in them);
+where no standard exists (bits' tips, household objects) the source is a typical
+product and says so.  Holes and slots are real in the collision model: rings are
+built of boxes.  Units in the part types: metres and kilograms.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-STEEL_DENSITY = 7850.0  # kg/m^3
+from sim.classes import BIT_PICK, BIT_TYPES, CLASS_NAMES, HOUSEHOLD_TYPES, class_id
+from sim.parts import PartType, Primitive, quat_about
 
-CLASS_NAMES: tuple[str, ...] = ("screw", "washer", "pin")
-"""Class id -> class name; the id is the index."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class Primitive:
-    """One collision primitive in the part frame.
-
-    kind: "cylinder" (size = radius, half-length) or "box" (size = half-extents).
-    pos: (3,) centre in the part frame, metres.  yaw: rotation about +z, radians.
-    """
-
-    kind: str
-    size: tuple[float, ...]
-    pos: tuple[float, float, float]
-    yaw: float = 0.0
-
-
-@dataclass(frozen=True, kw_only=True)
-class PartType:
-    """One part type of the catalog.
-
-    name: unique type name, e.g. "screw_M4x16".  standard: the ISO standard it follows.
-    class_name: one of CLASS_NAMES.  primitives: collision shape in the part frame.
-    grasp_z: height of the grasp centre on the part axis (part frame), metres.
-    grasp_width: jaw opening that just touches the part across its axis, metres.
-    free_jaw_when_flat: a flat disc-like part (washer) may be gripped at any jaw angle
-        when its axis is vertical; otherwise the jaw is across the projected axis.
-    length: extent along the axis, metres.  radius: largest radius, metres.
-    solid_volume: the real part's volume, m^3 (None = the primitives' volume; a washer's
-        overlapping ring boxes hold more).
-    rgba: nominal colour.
-    """
-
-    name: str
-    standard: str
-    class_name: str
-    primitives: tuple[Primitive, ...]
-    grasp_z: float
-    grasp_width: float
-    free_jaw_when_flat: bool
-    length: float
-    radius: float
-    solid_volume: float | None = None
-    rgba: tuple[float, float, float, float] = (0.62, 0.64, 0.67, 1.0)
-
-    def __post_init__(self) -> None:
-        if self.class_name not in CLASS_NAMES:
-            raise ValueError(f"class_name {self.class_name!r} is not one of {CLASS_NAMES}")
-        if not self.primitives:
-            raise ValueError(f"part type {self.name!r} needs at least one primitive")
-        if not 0.0 < self.grasp_width <= 0.085:
-            raise ValueError(f"grasp_width {self.grasp_width} m is outside the 0-85 mm stroke")
-
-    @property
-    def class_id(self) -> int:
-        return CLASS_NAMES.index(self.class_name)
-
-    @property
-    def primitive_volume(self) -> float:
-        """Summed volume of the collision primitives, m^3 (overlaps counted twice)."""
-        total = 0.0
-        for p in self.primitives:
-            if p.kind == "cylinder":
-                total += math.pi * p.size[0] ** 2 * 2 * p.size[1]
-            else:
-                total += 8 * p.size[0] * p.size[1] * p.size[2]
-        return total
-
-    @property
-    def volume(self) -> float:
-        """Volume of the real part, m^3."""
-        return self.solid_volume if self.solid_volume is not None else self.primitive_volume
-
-    @property
-    def mass(self) -> float:
-        """Mass in kg at steel density."""
-        return self.volume * STEEL_DENSITY
-
-    @property
-    def collision_density(self) -> float:
-        """Density (kg/m^3) to give the collision primitives so that the body has the real mass."""
-        return self.mass / self.primitive_volume
-
+__all__ = ["CATALOG", "CLASS_NAMES", "PartType", "class_id", "part_type"]
 
 # ISO 4762 socket head cap screws: d, head diameter dk, head height k (mm).
 ISO_4762 = {"M3": (3.0, 5.5, 3.0), "M4": (4.0, 7.0, 4.0), "M5": (5.0, 8.5, 5.0), "M6": (6.0, 10.0, 6.0)}
@@ -105,93 +21,246 @@ ISO_4762 = {"M3": (3.0, 5.5, 3.0), "M4": (4.0, 7.0, 4.0), "M5": (5.0, 8.5, 5.0),
 ISO_7089 = {"M5": (5.3, 10.0, 1.0), "M6": (6.4, 12.0, 1.6), "M8": (8.4, 16.0, 1.6), "M10": (10.5, 20.0, 2.0)}
 # ISO 2338 parallel dowel pins: d, l (mm).
 ISO_2338 = {"3x16": (3.0, 16.0), "4x20": (4.0, 20.0), "6x24": (6.0, 24.0)}
+# DIN 471 external retaining rings (shaft d1): thickness s, free inner diameter d3, outer diameter (mm).
+DIN_471 = {"12": (1.0, 11.0, 17.4), "16": (1.0, 14.7, 22.0)}
+# DIN 46234 ring terminals / DIN 46237-style insulated fork terminals for M4 and M5 studs, 1.5 mm^2:
+# stud hole d2, ring outer b, tongue thickness s, insulation sleeve diameter and length, total length (mm).
+TERMINALS = {"M4": (4.3, 8.0, 0.8, 4.6, 10.0, 21.0), "M5": (5.3, 9.5, 0.8, 4.6, 10.0, 23.0)}
+# Steel angle brackets (a typical catalogue part): leg length, width, thickness (mm).
+L_BRACKETS = {"20x20x15": (20.0, 15.0, 2.0), "25x25x17": (25.0, 17.0, 2.5)}
+# Gear sleeves (spur-gear bushings, typical module-0.5 brass parts): bore, root diameter, tip diameter,
+# length, teeth (mm, count).
+GEAR_SLEEVES = {"z20": (6.0, 9.0, 11.0, 8.0, 20), "z24": (8.0, 11.0, 13.0, 10.0, 24)}
+# Wire-to-board connector housings at 2.54 mm pitch: pins, length, width, height (mm).
+CONNECTORS = {"2p": (2, 7.6, 5.8, 6.0), "4p": (4, 12.7, 5.8, 6.0)}
+# 1/4-inch hex-shank screwdriver bits (ISO 1173 form C 6.3): shank across flats 6.35 mm.  Per type:
+# total length, tip kind, tip diameter at its root, tip length (mm).  Tip kinds: "ph" (Phillips,
+# tapered), "neck" (torsion neck with a cylindrical nose), "slot" (flat blade).
+HEX_ACROSS_FLATS_MM = 6.35
+BITS = {
+    "PH2": (25.0, "ph", 5.0, 7.0), "PH2L": (50.0, "ph", 5.0, 7.0),
+    "PH3": (25.0, "ph", 6.0, 8.0), "PH3L": (50.0, "ph", 6.0, 8.0),
+    "CIC8": (30.0, "neck", 4.0, 8.0), "CIC10": (30.0, "neck", 4.0, 10.0),
+    "1s": (16.0, "slot", 3.0, 4.0), "2s": (16.0, "slot", 4.0, 4.0), "3s": (16.0, "slot", 5.5, 4.0),
+    "7s": (16.0, "slot", 6.5, 4.0), "PH1s": (16.0, "ph", 4.0, 5.0), "PH2s": (16.0, "ph", 5.0, 6.0),
+}
+RING_SEGMENTS = 12
+MM = 1e-3
 
-WASHER_RING_SEGMENTS = 12
+
+def ring(inner: float, outer: float, thickness: float, z0: float = 0.0, segments: int = RING_SEGMENTS,
+         gap_segments: int = 0, centre=(0.0, 0.0)) -> tuple[Primitive, ...]:
+    """An annulus about +z as `segments` boxes (leaving out `gap_segments` for a split ring), metres."""
+    r_mid, width = (inner + outer) / 2, (outer - inner) / 2
+    half_chord = outer * math.tan(math.pi / segments)  # no gaps at the rim
+    out = []
+    for i in range(gap_segments, segments):
+        yaw = 2 * math.pi * i / segments
+        out.append(Primitive(kind="box", size=(width / 2, half_chord, thickness / 2),
+                             pos=(centre[0] + r_mid * math.cos(yaw), centre[1] + r_mid * math.sin(yaw),
+                                  z0 + thickness / 2), quat=quat_about("z", yaw)))
+    return tuple(out)
+
+
+def annulus(inner: float, outer: float, thickness: float, z0: float = 0.0) -> Primitive:
+    """A round annulus about +z for drawing (rings collide as boxes), metres."""
+    return Primitive(kind="annulus", size=(inner, outer, thickness / 2), pos=(0.0, 0.0, z0 + thickness / 2))
+
+
+def _cylinder(radius: float, z0: float, z1: float) -> Primitive:
+    return Primitive(kind="cylinder", size=(radius, (z1 - z0) / 2), pos=(0.0, 0.0, (z0 + z1) / 2))
+
+
+def _box(lo, hi) -> Primitive:
+    return Primitive(kind="box", size=tuple((b - a) / 2 for a, b in zip(lo, hi)),
+                     pos=tuple((a + b) / 2 for a, b in zip(lo, hi)))
+
+
+def _axial_grasp_z(primitives) -> float:
+    """Centre of volume along +z of stacked axial primitives (the balance point)."""
+    return sum(p.volume * p.pos[2] for p in primitives) / sum(p.volume for p in primitives)
 
 
 def socket_head_screw(size: str, length_mm: float) -> PartType:
     """ISO 4762 screw; head from z = 0 to k, shank from k to k + length."""
-    d, dk, k = (x / 1000.0 for x in ISO_4762[size])
-    shank = length_mm / 1000.0
-    head = Primitive(kind="cylinder", size=(dk / 2, k / 2), pos=(0.0, 0.0, k / 2))
-    body = Primitive(kind="cylinder", size=(d / 2, shank / 2), pos=(0.0, 0.0, k + shank / 2))
-    head_mass, shank_mass = dk**2 * k, d**2 * shank
-    com_z = (head_mass * k / 2 + shank_mass * (k + shank / 2)) / (head_mass + shank_mass)
-    return PartType(
-        name=f"screw_{size}x{length_mm:g}",
-        standard="ISO 4762",
-        class_name="screw",
-        primitives=(head, body),
-        grasp_z=com_z,
-        grasp_width=dk,
-        free_jaw_when_flat=False,
-        length=k + shank,
-        radius=dk / 2,
-        rgba=(0.18, 0.18, 0.2, 1.0),
-    )
+    d, dk, k = (x * MM for x in ISO_4762[size])
+    prims = (_cylinder(dk / 2, 0.0, k), _cylinder(d / 2, k, k + length_mm * MM))
+    return PartType(name=f"screw_{size}x{length_mm:g}", standard="ISO 4762", class_name="screw", primitives=prims,
+                    rest="side", jaw="across", grasp_point=(0.0, 0.0, _axial_grasp_z(prims)), grasp_width=dk,
+                    material="black_oxide_steel")
 
 
 def plain_washer(size: str) -> PartType:
     """ISO 7089 washer as a ring of boxes (the hole is real in the collision model)."""
-    d1, d2, h = (x / 1000.0 for x in ISO_7089[size])
-    r_mid, ring = (d1 + d2) / 4, (d2 - d1) / 2
-    half_chord = (d2 / 2) * math.tan(math.pi / WASHER_RING_SEGMENTS)  # no gaps at the rim
-    segments = []
-    for i in range(WASHER_RING_SEGMENTS):
-        yaw = 2 * math.pi * i / WASHER_RING_SEGMENTS
-        segments.append(
-            Primitive(
-                kind="box",
-                size=(ring / 2, half_chord, h / 2),
-                pos=(r_mid * math.cos(yaw), r_mid * math.sin(yaw), h / 2),
-                yaw=yaw,
-            )
-        )
-    return PartType(
-        name=f"washer_{size}",
-        standard="ISO 7089",
-        class_name="washer",
-        primitives=tuple(segments),
-        grasp_z=h / 2,
-        grasp_width=d2,
-        free_jaw_when_flat=True,
-        length=h,
-        radius=d2 / 2,
-        solid_volume=math.pi / 4 * (d2**2 - d1**2) * h,
-    )
+    d1, d2, h = (x * MM for x in ISO_7089[size])
+    return PartType(name=f"washer_{size}", standard="ISO 7089", class_name="washer",
+                    primitives=ring(d1 / 2, d2 / 2, h), rest="upright", jaw="free", grasp_point=(0.0, 0.0, h / 2),
+                    grasp_width=d2, material="bright_steel", solid_volume=math.pi / 4 * (d2**2 - d1**2) * h,
+                    extra_visuals=(annulus(d1 / 2, d2 / 2, h),), draw_collision=False)
 
 
 def dowel_pin(size: str) -> PartType:
     """ISO 2338 parallel pin, a cylinder from z = 0 to l."""
-    d, length = (x / 1000.0 for x in ISO_2338[size])
-    return PartType(
-        name=f"pin_{size}",
-        standard="ISO 2338",
-        class_name="pin",
-        primitives=(Primitive(kind="cylinder", size=(d / 2, length / 2), pos=(0.0, 0.0, length / 2)),),
-        grasp_z=length / 2,
-        grasp_width=d,
-        free_jaw_when_flat=False,
-        length=length,
-        radius=d / 2,
-        rgba=(0.75, 0.76, 0.78, 1.0),
+    d, length = (x * MM for x in ISO_2338[size])
+    return PartType(name=f"pin_{size}", standard="ISO 2338", class_name="pin",
+                    primitives=(_cylinder(d / 2, 0.0, length),), rest="side", jaw="across",
+                    grasp_point=(0.0, 0.0, length / 2), grasp_width=d, material="bright_steel")
+
+
+def retaining_ring(size: str) -> PartType:
+    """DIN 471 circlip: a split ring (one segment of 16 left out for the gap)."""
+    s, d3, outer = (x * MM for x in DIN_471[size])
+    segments = 16
+    prims = ring(d3 / 2, outer / 2, s, segments=segments, gap_segments=1)  # drawn as its boxes: the gap shows
+    volume = math.pi / 4 * (outer**2 - d3**2) * s * (segments - 1) / segments
+    return PartType(name=f"clip_DIN471_{size}", standard="DIN 471", class_name="spring_clip", primitives=prims,
+                    rest="upright", jaw="free", grasp_point=(0.0, 0.0, s / 2), grasp_width=outer,
+                    material="spring_steel", solid_volume=volume)
+
+
+def _terminal(stud: str, fork: bool) -> PartType:
+    """Insulated ring or fork terminal lying flat: eye at the origin, sleeve along +x (grasped)."""
+    hole, outer, s, sleeve_d, sleeve_l, total = (x * MM for x in TERMINALS[stud])
+    if fork:  # two prongs either side of the stud slot, open towards -x
+        prong = (outer - hole) / 2
+        eye = (_box((-outer / 2, hole / 2, 0.0), (outer / 2, outer / 2, s)),
+               _box((-outer / 2, -outer / 2, 0.0), (outer / 2, -hole / 2, s)))
+        eye_volume = 2 * prong * outer * s
+    else:
+        eye = ring(hole / 2, outer / 2, s)
+        eye_volume = math.pi / 4 * (outer**2 - hole**2) * s
+    x_sleeve = total - sleeve_l
+    tongue = _box((outer / 2 - 0.5 * MM, -2.5 * MM, 0.0), (x_sleeve, 2.5 * MM, s))
+    r = sleeve_d / 2
+    sleeve = Primitive(kind="cylinder", size=(r, sleeve_l / 2), pos=(x_sleeve + sleeve_l / 2, 0.0, r),
+                       quat=quat_about("y", math.pi / 2))
+    name = "fork_terminal" if fork else "ring_terminal"
+    metal = eye_volume + tongue.volume
+    sleeve_mass = (sleeve.volume * 0.5) * 1400.0 + sleeve.volume * 0.2 * 8900.0  # PVC shell + copper barrel
+    return PartType(name=f"{name}_{stud}", standard="DIN 46234 / DIN 46237", class_name=name,
+                    primitives=(*eye, tongue, sleeve), rest="flat", jaw="across",
+                    grasp_point=(x_sleeve + sleeve_l / 2, 0.0, r), grasp_width=sleeve_d, material="red_pvc",
+                    mass_kg=metal * 8900.0 + sleeve_mass, solid_volume=metal + sleeve.volume)
+
+
+def l_bracket(size: str) -> PartType:
+    """Steel angle bracket: one leg flat on the table (+x), one standing (grasped across its thickness)."""
+    leg, width, t = (x * MM for x in L_BRACKETS[size])
+    flat = _box((0.0, -width / 2, 0.0), (leg, width / 2, t))
+    standing = _box((0.0, -width / 2, t), (t, width / 2, leg))
+    return PartType(name=f"l_bracket_{size}", standard="catalogue angle bracket", class_name="l_bracket",
+                    primitives=(flat, standing), rest="flat", jaw="along",
+                    grasp_point=(t / 2, 0.0, (t + leg) / 2 + 0.25 * leg), grasp_width=t, material="bright_steel")
+
+
+def gear_sleeve(size: str) -> PartType:
+    """Brass spur-gear sleeve standing on its face; teeth are drawn, the collision ring is the tip circle."""
+    bore, root, tip, length, teeth = GEAR_SLEEVES[size]
+    bore, root, tip, length = (x * MM for x in (bore, root, tip, length))
+    prims = ring(bore / 2, tip / 2, length, segments=16)
+    tooth_w = math.pi * root / teeth / 2
+    teeth_vis = tuple(
+        Primitive(kind="box", size=((tip - root) / 4, tooth_w / 2, length / 2),
+                  pos=((root + tip) / 4 * math.cos(a), (root + tip) / 4 * math.sin(a), length / 2),
+                  quat=quat_about("z", a))
+        for a in (2 * math.pi * i / teeth for i in range(teeth)))
+    volume = math.pi / 4 * (root**2 - bore**2) * length + teeth * tooth_w * (tip - root) / 2 * length
+    return PartType(name=f"gear_sleeve_{size}", standard="module 0.5 spur gear", class_name="gear_sleeve",
+                    primitives=prims, rest="upright", jaw="free", grasp_point=(0.0, 0.0, length / 2),
+                    grasp_width=tip, material="brass", solid_volume=volume,
+                    extra_visuals=(annulus(bore / 2, root / 2, length), *teeth_vis), draw_collision=False)
+
+
+def connector(size: str) -> PartType:
+    """Wire-to-board connector housing lying on its side: a box with its pin openings drawn."""
+    pins, length, width, height = CONNECTORS[size]
+    length, width, height = (x * MM for x in (length, width, height))
+    body = _box((-length / 2, -width / 2, 0.0), (length / 2, width / 2, height))
+    pitch = 2.54 * MM
+    openings = tuple(_box(((i - (pins - 1) / 2) * pitch - 0.5 * MM, -1.0 * MM, height),
+                          ((i - (pins - 1) / 2) * pitch + 0.5 * MM, 1.0 * MM, height + 0.2 * MM))
+                     for i in range(pins))
+    return PartType(name=f"connector_{size}", standard="2.54 mm wire-to-board housing", class_name="connector",
+                    primitives=(body,), rest="flat", jaw="across", grasp_point=(0.0, 0.0, height / 2),
+                    grasp_width=width, material="white_plastic", mass_kg=body.volume * 0.45 * 1140.0,
+                    extra_visuals=openings)
+
+
+def screwdriver_bit(kind: str) -> PartType:
+    """A 1/4-inch hex-shank bit along +z: shank from z = 0, the tip at the +z end."""
+    total, tip_kind, tip_d, tip_l = BITS[kind]
+    total, tip_d, tip_l = total * MM, tip_d * MM, tip_l * MM
+    corner_r = HEX_ACROSS_FLATS_MM * MM / math.sqrt(3.0)
+    shank_l = total - tip_l
+    shank = Primitive(kind="hexprism", size=(corner_r, shank_l / 2), pos=(0.0, 0.0, shank_l / 2))
+    if tip_kind == "ph":  # tapered: two steps of the cone
+        tip = (_cylinder(tip_d / 2, shank_l, shank_l + tip_l / 2),
+               _cylinder(tip_d / 4, shank_l + tip_l / 2, total))
+    elif tip_kind == "neck":
+        tip = (_cylinder(tip_d / 2 * 0.75, shank_l, total - 2 * MM), _cylinder(tip_d / 2, total - 2 * MM, total))
+    else:  # flat blade
+        tip = (_cylinder(2.0 * MM, shank_l, shank_l + tip_l / 2),
+               Primitive(kind="box", size=(tip_d / 2, 0.4 * MM, tip_l / 4), pos=(0.0, 0.0, total - tip_l / 4)))
+    prims = (shank, *tip)
+    return PartType(name=f"bit_{kind}", standard="ISO 1173 C6.3 hex shank", class_name=f"bit_{kind}",
+                    primitives=prims, rest="side", jaw="across", grasp_point=(0.0, 0.0, _axial_grasp_z(prims)),
+                    grasp_width=2 * corner_r, material="chrome_vanadium", pick=kind in BIT_PICK)
+
+
+def household_objects() -> tuple[PartType, ...]:
+    """S1's six household objects at typical product sizes and masses."""
+    return (
+        PartType(name="tissue_pack", standard="pocket tissue pack 105x52x24 mm, 22 g", class_name="tissue_pack",
+                 primitives=(_box((-0.0525, -0.026, 0.0), (0.0525, 0.026, 0.024)),), rest="flat", jaw="across",
+                 grasp_point=(0.0, 0.0, 0.012), grasp_width=0.052, material="paper", mass_kg=0.022),
+        PartType(name="cup", standard="paper cup 62 mm x 80 mm, 12 g", class_name="cup",
+                 primitives=(_cylinder(0.026, 0.0, 0.004), _cylinder(0.031, 0.004, 0.080)), rest="upright",
+                 jaw="free", grasp_point=(0.0, 0.0, 0.068), grasp_width=0.062, material="paper", mass_kg=0.012),
+        PartType(name="stick", standard="wooden stick 9 mm x 150 mm, 6 g", class_name="stick",
+                 primitives=(_cylinder(0.0045, 0.0, 0.150),), rest="side", jaw="across",
+                 grasp_point=(0.0, 0.0, 0.075), grasp_width=0.009, material="wood", mass_kg=0.006),
+        PartType(name="glue_tube", standard="glue stick 25 mm x 95 mm, 40 g", class_name="glue_tube",
+                 primitives=(_cylinder(0.0125, 0.0, 0.075), _cylinder(0.0135, 0.075, 0.095)), rest="side",
+                 jaw="across", grasp_point=(0.0, 0.0, 0.045), grasp_width=0.027, material="white_plastic",
+                 mass_kg=0.040),
+        PartType(name="cream_jar", standard="cosmetic jar 56 mm x 42 mm, 90 g", class_name="cream_jar",
+                 primitives=(_cylinder(0.028, 0.0, 0.030), _cylinder(0.0285, 0.030, 0.042)), rest="upright",
+                 jaw="free", grasp_point=(0.0, 0.0, 0.030), grasp_width=0.057, material="coloured_plastic",
+                 mass_kg=0.090),
+        PartType(name="cola_can", standard="330 ml can 66 mm x 115 mm, 350 g", class_name="cola_can",
+                 primitives=(_cylinder(0.029, 0.0, 0.006), _cylinder(0.033, 0.006, 0.115)), rest="upright",
+                 jaw="free", grasp_point=(0.0, 0.0, 0.100), grasp_width=0.066, material="aluminium",
+                 mass_kg=0.350),
     )
 
 
 def _build_catalog() -> dict[str, PartType]:
     types = [
-        socket_head_screw("M3", 12),
-        socket_head_screw("M4", 16),
-        socket_head_screw("M5", 20),
+        socket_head_screw("M3", 12), socket_head_screw("M4", 16), socket_head_screw("M5", 20),
         socket_head_screw("M6", 20),
         *(plain_washer(s) for s in ("M6", "M8", "M10")),
         *(dowel_pin(s) for s in ISO_2338),
+        *(retaining_ring(s) for s in DIN_471),
+        *(_terminal(s, fork=False) for s in TERMINALS), *(_terminal(s, fork=True) for s in TERMINALS),
+        *(l_bracket(s) for s in L_BRACKETS),
+        *(gear_sleeve(s) for s in GEAR_SLEEVES),
+        *(connector(s) for s in CONNECTORS),
+        *(screwdriver_bit(b) for b in BITS),
+        *household_objects(),
     ]
+    for t in types:
+        if t.class_name not in CLASS_NAMES:
+            raise ValueError(f"part type {t.name!r}: class {t.class_name!r} is not one of CLASS_NAMES")
     return {t.name: t for t in types}
 
 
 CATALOG: dict[str, PartType] = _build_catalog()
 """Every part type by name."""
+
+S0_TYPES: tuple[str, ...] = tuple(n for n, t in CATALOG.items()
+                                  if not (t.class_name.startswith("bit_") or t.class_name in HOUSEHOLD_TYPES))
+"""The small industrial parts of S0 (screws to connectors)."""
+BIT_NAMES: tuple[str, ...] = tuple(f"bit_{b}" for b in BIT_TYPES)
 
 
 def part_type(name: str) -> PartType:
@@ -200,3 +269,4 @@ def part_type(name: str) -> PartType:
         return CATALOG[name]
     except KeyError:
         raise ValueError(f"unknown part type {name!r}; valid: {', '.join(sorted(CATALOG))}") from None
+

@@ -1,32 +1,105 @@
-"""Scene configuration: frozen, validated at construction, variants by `dataclasses.replace`."""
+"""Scene configuration: frozen, validated at construction, variants by `dataclasses.replace`.
+
+A scene id names a default config (SCENES); `--set name=value` changes fields of it
+(`sensor.depth_noise=0.002` for the nested ones).
+"""
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from sim.catalog import CATALOG
+from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
 
-DEFAULT_PART_TYPES: tuple[str, ...] = tuple(CATALOG)
+WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table")
+CAMERA_MOUNTS = ("fixed", "wrist")
+MAX_BELT_SPEED = 0.2  # m/s: faster parts leave the reach before the arm can meet them
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """The camera's imperfections (all off by default: a perfect pinhole RGB-D camera).
+
+    depth_noise: depth standard deviation at 1 m, m (grows with depth squared, as for stereo
+    and structured light).  edge_dropout: probability that a depth pixel at a depth edge is
+    missing (0).  specular_dropout: probability that a depth pixel on a shiny part is missing.
+    rgb_noise: standard deviation of RGB noise, 8-bit levels.  blur_px: length of a horizontal
+    motion-blur kernel, px (0 = none).  distortion_k1: radial distortion coefficient (0 = none).
+    """
+
+    depth_noise: float = 0.0
+    edge_dropout: float = 0.0
+    specular_dropout: float = 0.0
+    rgb_noise: float = 0.0
+    blur_px: int = 0
+    distortion_k1: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.depth_noise <= 0.05:
+            raise ValueError(f"sensor.depth_noise must be 0-0.05 m at 1 m, got {self.depth_noise}")
+        for name in ("edge_dropout", "specular_dropout"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"sensor.{name} must be a probability in [0, 1], got {getattr(self, name)}")
+        if not 0.0 <= self.rgb_noise <= 64.0:
+            raise ValueError(f"sensor.rgb_noise must be 0-64 levels, got {self.rgb_noise}")
+        if not 0 <= self.blur_px <= 31:
+            raise ValueError(f"sensor.blur_px must be 0-31 px, got {self.blur_px}")
+        if not -0.5 <= self.distortion_k1 <= 0.5:
+            raise ValueError(f"sensor.distortion_k1 must be between -0.5 and 0.5, got {self.distortion_k1}")
+
+    @property
+    def active(self) -> bool:
+        return any(getattr(self, f.name) for f in dataclasses.fields(self))
+
+
+@dataclass(frozen=True, kw_only=True)
+class RandomizationConfig:
+    """Per-trial randomization, every draw from the trial seed (all off by default).
+
+    light_levels: key-light intensities drawn from uniformly (S0's robustness test: 1.0, 0.8,
+    0.6, 0.4); empty = the config's `light`.  light_dir_deg: largest tilt of the key light.
+    colours: draw part colours within their material's jitter.  camera_mm, camera_deg: largest
+    position and angle jitter of the fixed camera (its true pose is what the frame reports).
+    """
+
+    light_levels: tuple[float, ...] = ()
+    light_dir_deg: float = 0.0
+    colours: bool = False
+    camera_mm: float = 0.0
+    camera_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if any(not 0.0 <= x <= 4.0 for x in self.light_levels):
+            raise ValueError(f"randomize.light_levels must lie in [0, 4], got {self.light_levels}")
+        if not 0.0 <= self.light_dir_deg <= 60.0:
+            raise ValueError(f"randomize.light_dir_deg must be 0-60, got {self.light_dir_deg}")
+        if not 0.0 <= self.camera_mm <= 50.0 or not 0.0 <= self.camera_deg <= 10.0:
+            raise ValueError("randomize.camera_mm must be 0-50 and randomize.camera_deg 0-10")
 
 
 @dataclass(frozen=True, kw_only=True)
 class SceneConfig:
-    """Everything that defines a bin-picking scene; the seed picks the rest.
+    """Everything that defines a scene; the seed picks the rest.
 
-    parts: number of parts dropped into the tray.
-    part_types: catalog names the parts are drawn from, uniformly.
-    light: key-light intensity, 1.0 = nominal (S0's robustness test uses 1.0 to 0.4).
-    width, height: camera image size in pixels.  fovy: vertical field of view, degrees.
-    camera_height: height of the fixed top camera above the tray floor, metres.
-    quality: render with shadows and 4x multisampling (slower).
-    timestep: physics step, seconds.
-    settle_s: longest time the dropped parts may take to come to rest, seconds.
-    tray_size: inner length and width of the tray, metres.
+    workcell: one of WORKCELL_NAMES.  parts: number of parts dropped in.  part_types: catalog
+    names drawn from, uniformly.  pile: drop the parts onto each other (a dense pile) instead of
+    apart.  clutter: occluders (paper labels, cable pieces) dropped on top.  belt_speed: conveyor
+    speed, m/s.  camera_mount: "fixed" (eye-to-hand, above the parts) or "wrist" (eye-in-hand, the
+    arm starts at an observation pose).  light: key-light intensity, 1.0 = nominal.  width,
+    height: image size, px.  fovy: vertical field of view, degrees.  camera_height: fixed camera
+    above the parts' surface, m.  quality: shadows and 4x multisampling (slower).  timestep:
+    physics step, s.  settle_s: longest settling time, s.  tray_size: inner size of the tray (or
+    table area) holding the parts, m.  sensor, randomize: see their classes.
     """
 
+    workcell: str = "tray"
     parts: int = 12
-    part_types: tuple[str, ...] = DEFAULT_PART_TYPES
+    part_types: tuple[str, ...] = ("screw_M3x12", "screw_M4x16", "screw_M5x20", "screw_M6x20", "washer_M6",
+                                   "washer_M8", "washer_M10", "pin_3x16", "pin_4x20", "pin_6x24")
+    pile: bool = False
+    clutter: int = 0
+    belt_speed: float = 0.0
+    camera_mount: str = "fixed"
     light: float = 1.0
     width: int = 640
     height: int = 480
@@ -36,8 +109,12 @@ class SceneConfig:
     timestep: float = 0.002
     settle_s: float = 2.0
     tray_size: tuple[float, float] = (0.30, 0.22)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
 
     def __post_init__(self) -> None:
+        if self.workcell not in WORKCELL_NAMES:
+            raise ValueError(f"unknown workcell {self.workcell!r}; valid: {', '.join(WORKCELL_NAMES)}")
         if not 1 <= self.parts <= 40:
             raise ValueError(f"parts must be between 1 and 40, got {self.parts}")
         if not self.part_types:
@@ -45,6 +122,18 @@ class SceneConfig:
         unknown = [t for t in self.part_types if t not in CATALOG]
         if unknown:
             raise ValueError(f"unknown part type {unknown[0]!r}; valid: {', '.join(CATALOG)}")
+        suction = [t for t in self.part_types if CATALOG[t].tool != "fingers"]
+        if suction:
+            raise ValueError(f"part type {suction[0]!r} needs the suction tool; this scene has the gripper")
+        if not 0 <= self.clutter <= 20:
+            raise ValueError(f"clutter must be 0-20 occluders, got {self.clutter}")
+        if not 0.0 <= self.belt_speed <= MAX_BELT_SPEED:
+            raise ValueError(f"belt_speed must be 0-{MAX_BELT_SPEED} m/s (the arm cannot intercept faster parts), "
+                             f"got {self.belt_speed}")
+        if self.belt_speed and self.workcell not in ("conveyor", "bits"):
+            raise ValueError(f"belt_speed needs a conveyor workcell (conveyor or bits), not {self.workcell!r}")
+        if self.camera_mount not in CAMERA_MOUNTS:
+            raise ValueError(f"camera_mount must be one of {CAMERA_MOUNTS}, got {self.camera_mount!r}")
         if not 0.0 <= self.light <= 4.0:
             raise ValueError(f"light must be between 0 and 4 (1.0 = nominal), got {self.light}")
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
@@ -57,8 +146,8 @@ class SceneConfig:
             raise ValueError(f"timestep must be 0.2-5 ms, got {self.timestep} s")
         if not 0.1 <= self.settle_s <= 10.0:
             raise ValueError(f"settle_s must be 0.1-10 s, got {self.settle_s}")
-        if not all(0.1 <= s <= 0.4 for s in self.tray_size):
-            raise ValueError(f"tray_size must be 0.1-0.4 m per side, got {self.tray_size}")
+        if not all(0.1 <= s <= 0.5 for s in self.tray_size):
+            raise ValueError(f"tray_size must be 0.1-0.5 m per side, got {self.tray_size}")
 
     def replace(self, **changes) -> SceneConfig:
         """A copy with some fields changed (validated again)."""
@@ -68,7 +157,20 @@ class SceneConfig:
         return dataclasses.asdict(self)
 
 
-SCENES: dict[str, SceneConfig] = {"bin-v0": SceneConfig()}
+SCENES: dict[str, SceneConfig] = {
+    "bin-v0": SceneConfig(),
+    "bin-dense-v0": SceneConfig(parts=16, part_types=S0_TYPES, pile=True, clutter=4, settle_s=3.0),
+    "conveyor-v0": SceneConfig(workcell="conveyor", parts=3, belt_speed=0.1,
+                               part_types=("screw_M4x16", "screw_M5x20", "washer_M8", "washer_M10", "pin_4x20",
+                                           "pin_6x24", "ring_terminal_M4", "ring_terminal_M5")),
+    "bits-v0": SceneConfig(workcell="bits", parts=1, part_types=BIT_NAMES),
+    "fixture-v0": SceneConfig(workcell="fixture", parts=6,
+                              part_types=("pin_4x20", "ring_terminal_M5", "fork_terminal_M5", "connector_4p")),
+    "household-v0": SceneConfig(workcell="table", parts=6, camera_mount="wrist", fovy=58.0, tray_size=(0.46, 0.36),
+                                part_types=("tissue_pack", "cup", "stick", "glue_tube", "cream_jar", "cola_can"),
+                                sensor=SensorConfig(depth_noise=0.002, edge_dropout=0.3, specular_dropout=0.3,
+                                                    rgb_noise=2.0)),
+}
 """Registered scene ids and their default configs."""
 
 
@@ -80,28 +182,45 @@ def scene_config(scene_id: str) -> SceneConfig:
         raise ValueError(f"unknown scene {scene_id!r}; valid: {', '.join(SCENES)}") from None
 
 
+def _convert(name: str, current, text: str):
+    try:
+        if isinstance(current, bool):
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return text.lower() in ("true", "1")
+        if isinstance(current, int):
+            return int(text)
+        if isinstance(current, float):
+            return float(text)
+        if isinstance(current, str):
+            return text
+        if name == "part_types":
+            return tuple(t for t in text.split(",") if t)
+        return tuple(float(x) for x in text.split(",") if x)
+    except ValueError:
+        raise ValueError(f"scene option {name}={text!r} is not a valid {type(current).__name__}") from None
+
+
+def _apply(obj, overrides: dict[str, str], prefix: str):
+    fields = {f.name for f in dataclasses.fields(obj)}
+    changes, nested = {}, {}
+    for name, text in overrides.items():
+        head, dot, rest = name.partition(".")
+        if head not in fields:
+            raise ValueError(f"unknown scene option {prefix}{head!r}; valid: "
+                             f"{', '.join(prefix + f for f in sorted(fields))}")
+        current = getattr(obj, head)
+        if dataclasses.is_dataclass(current):
+            if not dot:
+                raise ValueError(f"scene option {prefix}{head} has fields: set {prefix}{head}.NAME=VALUE")
+            nested.setdefault(head, {})[rest] = text
+        else:
+            changes[head] = _convert(prefix + head, current, text)
+    for head, sub in nested.items():
+        changes[head] = _apply(getattr(obj, head), sub, f"{prefix}{head}.")
+    return dataclasses.replace(obj, **changes)
+
+
 def apply_overrides(config: SceneConfig, overrides: dict[str, str]) -> SceneConfig:
     """Apply `name=value` strings (as from `--set`) to a config, converting by field type."""
-    fields = {f.name: f for f in dataclasses.fields(SceneConfig)}
-    changes = {}
-    for name, text in overrides.items():
-        if name not in fields:
-            raise ValueError(f"unknown scene option {name!r}; valid: {', '.join(fields)}")
-        current = getattr(config, name)
-        try:
-            if isinstance(current, bool):
-                if text.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                value = text.lower() in ("true", "1")
-            elif isinstance(current, int):
-                value = int(text)
-            elif isinstance(current, float):
-                value = float(text)
-            elif name == "part_types":
-                value = tuple(t for t in text.split(",") if t)
-            else:
-                value = tuple(float(x) for x in text.split(","))
-        except ValueError:
-            raise ValueError(f"scene option {name}={text!r} is not a valid {type(current).__name__}") from None
-        changes[name] = value
-    return config.replace(**changes)
+    return _apply(config, overrides, "")

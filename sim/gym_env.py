@@ -19,7 +19,7 @@ from controllers.outcome import Outcome
 from detector.candidates import GraspCandidate
 from detector.lifting import lift
 from sim.config import SceneConfig, scene_config
-from sim.scene import TOP_CAMERA, Scene
+from sim.scene import Scene
 
 
 class BinPickEnv(gym.Env):
@@ -49,7 +49,7 @@ class BinPickEnv(gym.Env):
         self._attempts = 0
 
     def _observe(self) -> dict:
-        self._frame = self.scene.observe(TOP_CAMERA)
+        self._frame = self.scene.observe()
         return {"rgb": self._frame.rgb, "depth": self._frame.depth, "segmentation": self._frame.seg}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -61,7 +61,7 @@ class BinPickEnv(gym.Env):
         return self._observe(), {"scene_seed": scene_seed, "parts_in_tray": self._parts_in_tray()}
 
     def _parts_in_tray(self) -> int:
-        return sum(self.scene.in_tray(p) for p in self.scene.parts)
+        return sum(self.scene.in_pick_area(p) for p in self.scene.parts)
 
     def step(self, action):
         if self._frame is None:

@@ -80,20 +80,25 @@ class PartLabel:
         return cls(**kw)
 
 
-def grasp_frame_world(
-    T_world_part: np.ndarray, grasp_z: float, free_jaw_when_flat: bool
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Grasp centre (3,), horizontal jaw axis (3,) and whether the jaw angle is free."""
+def grasp_frame_world(T_world_part: np.ndarray, part_type) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Grasp centre (3,), horizontal jaw axis (3,) and whether the jaw angle is free.
+
+    The jaw runs horizontally across (or, for jaw "along", with) the part's long axis; a "free"
+    part standing upright (axis within 25 degrees of vertical) may be gripped at any angle, as
+    may any part whose long axis stands vertical."""
     R, t = T_world_part[:3, :3], T_world_part[:3, 3]
-    centre = t + R[:, 2] * grasp_z
-    axis = R[:, 2]
-    horizontal = np.cross([0.0, 0.0, 1.0], axis)
-    if free_jaw_when_flat and abs(axis[2]) > 0.9:
+    centre = R @ np.asarray(part_type.grasp_point) + t
+    axis = R @ part_type.long_axis
+    if part_type.jaw == "free" and abs(R[2, 2]) > 0.9:
         return centre, np.array([1.0, 0.0, 0.0]), True
-    n = np.linalg.norm(horizontal)
-    if n < 1e-6:  # a long part standing upright: any horizontal jaw
+    if part_type.jaw == "along":
+        jaw = np.array([axis[0], axis[1], 0.0])
+    else:
+        jaw = np.cross([0.0, 0.0, 1.0], axis)
+    n = np.linalg.norm(jaw)
+    if n < 1e-6:  # the long axis stands vertical: any horizontal jaw
         return centre, np.array([1.0, 0.0, 0.0]), True
-    return centre, horizontal / n, False
+    return centre, jaw / n, False
 
 
 def ground_truth(scene, frame: Frame, camera: str) -> list[PartLabel]:
@@ -109,7 +114,7 @@ def ground_truth(scene, frame: Frame, camera: str) -> list[PartLabel]:
         full_px = int(full[part.index].sum())
         box = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1) if visible else None
         area = (box[2] - box[0]) * (box[3] - box[1]) if box else 0
-        centre, jaw, free = grasp_frame_world(scene.part_pose(part), pt.grasp_z, pt.free_jaw_when_flat)
+        centre, jaw, free = grasp_frame_world(scene.part_pose(part), pt)
         uv, z = project(np.vstack([centre, centre + 0.01 * jaw]), frame.K, frame.T_world_camera)
         d = uv[1] - uv[0]
         angle = float(np.arctan2(d[1], d[0]) % np.pi)

@@ -6,9 +6,11 @@ import mujoco
 import numpy as np
 
 from sim.camera import Frame, camera_pose_from_mujoco, intrinsics_from_fovy, project
+from sim.sensor import apply_sensor
 
 _FAR = 1e6
 _OBJ_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)
+SHINY_SPECULAR = 0.7  # parts of materials this specular lose depth pixels (sensor.specular_dropout)
 
 
 class SceneRenderer:
@@ -126,14 +128,15 @@ class SceneRenderer:
         return masks
 
     def frame(self, camera: str) -> Frame:
-        return Frame(
-            rgb=self.rgb(camera),
-            depth=self.depth(camera),
-            seg=self.segmentation(camera),
-            K=self.intrinsics(camera),
-            T_world_camera=self.camera_pose(camera),
-            time=float(self.scene.data.time),
-        )
+        """RGB, depth and segmentation of one camera, through the scene's sensor model."""
+        rgb, depth, seg, K = self.rgb(camera), self.depth(camera), self.segmentation(camera), self.intrinsics(camera)
+        sensor = self.scene.config.sensor
+        if sensor.active:
+            shiny_ids = [p.index for p in self.scene.parts if p.type.look.specular >= SHINY_SPECULAR]
+            rgb, depth, seg = apply_sensor(rgb, depth, seg, K, sensor, self.scene.sensor_rng,
+                                           np.isin(seg, shiny_ids) if shiny_ids else None)
+        return Frame(rgb=rgb, depth=depth, seg=seg, K=K, T_world_camera=self.camera_pose(camera),
+                     time=float(self.scene.data.time))
 
     def close(self) -> None:
         self.renderer.close()

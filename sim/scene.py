@@ -1,7 +1,8 @@
-"""The bin-picking scene: built with mujoco.MjSpec from a SceneConfig and a seed.
+"""A seeded scene: the arm, a workcell, parts and occluders, built with mujoco.MjSpec.
 
-World frame: z up, the table top at z = 0, the robot base at the origin.  The tray
-is centred at TRAY_CENTER; the drop bin, where picked parts go, at BIN_CENTER.
+World frame: z up, the table top at z = 0, the robot base at the origin.  `reset(seed)`
+draws everything from the seed (layout, colours, light, camera jitter), compiles, drops
+and settles the parts.
 """
 
 from __future__ import annotations
@@ -10,22 +11,19 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-import trimesh
 
 from sim import robot
-from sim.catalog import PartType, part_type
+from sim.cells import make_workcell
+from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE, TOP_CAMERA
 from sim.config import SceneConfig
+from sim.parts import PartType
+from sim.catalog import part_type
 
-TRAY_CENTER = np.array([0.45, 0.0])
-TRAY_FLOOR_Z = 0.01  # m, top surface of the tray floor
-TRAY_WALL_HEIGHT = 0.04  # m above the floor
-BIN_CENTER = np.array([0.15, -0.42])
-BIN_SIZE = (0.16, 0.14)  # m, inner x, y
-BIN_WALL_HEIGHT = 0.05
-TOP_CAMERA = "top"
 VIEW_CAMERA = "view"
-PART_GAP = 0.006  # m, least clearance between parts' footprints at placement
-ENV_CONTYPE, ENV_CONAFFINITY = 1, 3  # robot geoms are contype 2 / conaffinity 1: no self-collision
+WRIST_CAMERA = "wrist"
+PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
+WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the palm, looking down the tool axis
+OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
 
 
 @dataclass(frozen=True)
@@ -38,8 +36,28 @@ class PartInstance:
     geom_ids: tuple[int, ...]
 
 
-def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
-    wb = spec.worldbody
+def _quat_mul(a, b) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    return out
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def rest_pose(pt: PartType, xy, yaw: float, bottom_z: float) -> tuple[np.ndarray, np.ndarray]:
+    """Position and quaternion (w, x, y, z) of the part frame for a part resting with its footprint
+    centred on world `xy`, long axis at `yaw` rad, lowest point at `bottom_z` m."""
+    lo, hi = pt.rest_extents()
+    quat = _quat_mul(_yaw_quat(yaw), pt.rest_quat)
+    c, s = np.cos(yaw), np.sin(yaw)
+    mid = (lo + hi) / 2
+    offset = np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1], lo[2]])
+    return np.array([xy[0], xy[1], bottom_z]) - offset, quat
+
+
+def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Generator) -> None:
     spec.option.timestep = config.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -54,192 +72,219 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
     spec.stat.extent = 1.5
     spec.stat.center = [0.3, 0.0, 0.2]
-
-    def env_geom(body, **kw):
-        g = body.add_geom(**kw)
-        g.contype, g.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
-        return g
-
-    key = config.light
-    wb.add_light(
-        name="key", pos=[0.45, 0.3, 1.6], dir=[0.0, -0.2, -1.0],
-        diffuse=[0.75 * key] * 3, specular=[0.2 * key] * 3, castshadow=config.quality,
-    )
+    rnd = config.randomize
+    key = float(rng.choice(rnd.light_levels)) if rnd.light_levels else config.light
+    tilt = np.radians(rnd.light_dir_deg) * np.sqrt(rng.uniform())
+    azimuth = rng.uniform(-np.pi, np.pi)
+    direction = [np.sin(tilt) * np.cos(azimuth), -0.2 + np.sin(tilt) * np.sin(azimuth), -1.0]
+    wb = spec.worldbody
+    wb.add_light(name="key", pos=[0.45, 0.3, 1.6], dir=direction, diffuse=[0.75 * key] * 3,
+                 specular=[0.2 * key] * 3, castshadow=config.quality)
     wb.add_light(name="fill", pos=[-0.5, -0.5, 1.5], dir=[0.4, 0.3, -1.0], diffuse=[0.15 * key] * 3,
                  specular=[0.0] * 3, castshadow=False)
-    env_geom(wb, name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.8, 0.8, 0.02], pos=[0.3, 0.0, -0.02],
-             rgba=[0.45, 0.42, 0.38, 1])
-    tray = wb.add_body(name="tray", pos=[TRAY_CENTER[0], TRAY_CENTER[1], 0.0])
-    lx, ly = (s / 2 for s in config.tray_size)
-    wall, h = 0.006, TRAY_WALL_HEIGHT
-    env_geom(tray, name="tray_floor", type=mujoco.mjtGeom.mjGEOM_BOX, size=[lx + wall, ly + wall, TRAY_FLOOR_Z / 2],
-             pos=[0, 0, TRAY_FLOOR_Z / 2], rgba=[0.28, 0.36, 0.46, 1])
-    zc = TRAY_FLOOR_Z + h / 2
-    walls = {"px": ([lx + wall / 2, 0, zc], [wall / 2, ly + wall, h / 2]),
-             "nx": ([-lx - wall / 2, 0, zc], [wall / 2, ly + wall, h / 2]),
-             "py": ([0, ly + wall / 2, zc], [lx, wall / 2, h / 2]),
-             "ny": ([0, -ly - wall / 2, zc], [lx, wall / 2, h / 2])}
-    for name, (pos, size) in walls.items():
-        env_geom(tray, name=f"tray_wall_{name}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos,
-                 rgba=[0.22, 0.3, 0.4, 1])
-    drop = wb.add_body(name="drop_bin", pos=[BIN_CENTER[0], BIN_CENTER[1], 0.0])
-    bx, by = (s / 2 for s in BIN_SIZE)
-    env_geom(drop, name="bin_floor", type=mujoco.mjtGeom.mjGEOM_BOX, size=[bx + wall, by + wall, 0.004],
-             pos=[0, 0, 0.004], rgba=[0.5, 0.3, 0.15, 1])
-    zc = 0.008 + BIN_WALL_HEIGHT / 2
-    for name, (pos, size) in {"px": ([bx + wall / 2, 0, zc], [wall / 2, by + wall, BIN_WALL_HEIGHT / 2]),
-                              "nx": ([-bx - wall / 2, 0, zc], [wall / 2, by + wall, BIN_WALL_HEIGHT / 2]),
-                              "py": ([0, by + wall / 2, zc], [bx, wall / 2, BIN_WALL_HEIGHT / 2]),
-                              "ny": ([0, -by - wall / 2, zc], [bx, wall / 2, BIN_WALL_HEIGHT / 2])}.items():
-        env_geom(drop, name=f"bin_wall_{name}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos,
-                 rgba=[0.55, 0.33, 0.17, 1])
-    # Fixed top camera (eye-to-hand) looking straight down: image +u = world +x, +v = world -y.
-    wb.add_camera(name=TOP_CAMERA, pos=[TRAY_CENTER[0], TRAY_CENTER[1], TRAY_FLOOR_Z + config.camera_height],
-                  quat=[1, 0, 0, 0], fovy=config.fovy)
+    table = wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.8, 0.8, 0.02], pos=[0.3, 0.0, -0.02],
+                        rgba=[0.45, 0.42, 0.38, 1])
+    table.contype, table.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
     wb.add_camera(name=VIEW_CAMERA, pos=[1.25, -0.9, 0.85], xyaxes=[0.6, 0.8, 0, -0.35, 0.26, 0.9], fovy=45)
 
 
-def _washer_mesh(spec: mujoco.MjSpec, pt: PartType) -> str:
-    """Visual annulus mesh of a washer (trimesh), added once per type; returns its name."""
-    name = f"mesh_{pt.name}"
+def _add_wrist_camera(spec: mujoco.MjSpec, fovy: float) -> None:
+    gripper = spec.body("gripper")
+    gripper.add_camera(name=WRIST_CAMERA, pos=list(WRIST_CAMERA_POS), quat=[0.0, 1.0, 0.0, 0.0], fovy=fovy)
+
+
+def _mesh_name(spec: mujoco.MjSpec, name: str, mesh) -> str:
     if spec.mesh(name) is None:
-        inner = min(abs(np.hypot(p.pos[0], p.pos[1])) - p.size[0] for p in pt.primitives)
-        mesh = trimesh.creation.annulus(r_min=inner, r_max=pt.radius, height=pt.length, sections=48)
-        mesh.apply_translation([0.0, 0.0, pt.length / 2])
         m = spec.add_mesh(name=name)
-        m.uservert = mesh.vertices.astype(np.float32).ravel().tolist()
-        m.userface = mesh.faces.astype(np.int32).ravel().tolist()
+        m.uservert = np.asarray(mesh.vertices, dtype=np.float32).ravel().tolist()
+        m.userface = np.asarray(mesh.faces, dtype=np.int32).ravel().tolist()
     return name
 
 
 def _add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray) -> None:
+    look = pt.look
+    mat = spec.add_material(name=f"part{index}_mat", rgba=rgba.tolist(), specular=look.specular,
+                            shininess=look.shininess, reflectance=look.reflectance)
     body = spec.worldbody.add_body(name=f"part{index}")
     body.add_freejoint(name=f"part{index}_free")
     for k, prim in enumerate(pt.primitives):
-        quat = [np.cos(prim.yaw / 2), 0.0, 0.0, np.sin(prim.yaw / 2)]
-        kind = mujoco.mjtGeom.mjGEOM_CYLINDER if prim.kind == "cylinder" else mujoco.mjtGeom.mjGEOM_BOX
-        size = [*prim.size, 0.0] if prim.kind == "cylinder" else list(prim.size)
-        g = body.add_geom(name=f"part{index}_c{k}", type=kind, size=size, pos=list(prim.pos), quat=quat,
-                          density=pt.collision_density, rgba=rgba.tolist(), group=3, condim=6,
-                          friction=[0.5, 0.01, 0.0005], solref=[0.002, 1.0], solimp=[0.95, 0.99, 0.0005, 0.5, 2])
+        kw = dict(name=f"part{index}_c{k}", pos=list(prim.pos), quat=list(prim.quat), density=pt.collision_density,
+                  group=3, condim=6, friction=[0.5, 0.01, 0.0005], solref=[0.002, 1.0],
+                  solimp=[0.95, 0.99, 0.0005, 0.5, 2], rgba=rgba.tolist())
+        if prim.kind == "hexprism":
+            mesh = _mesh_name(spec, f"hex_{prim.size[0]:.5f}_{prim.size[1]:.5f}", prim.mesh_local())
+            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **kw)
+        elif prim.kind == "cylinder":
+            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[*prim.size, 0.0], **kw)
+        else:
+            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(prim.size), **kw)
         g.contype, g.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
-    if pt.class_name == "washer":
-        body.add_geom(name=f"part{index}_v", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=_washer_mesh(spec, pt),
-                      contype=0, conaffinity=0, group=2, density=0.0, rgba=rgba.tolist())
+    body.add_geom(name=f"part{index}_v", type=mujoco.mjtGeom.mjGEOM_MESH,
+                  meshname=_mesh_name(spec, f"visual_{pt.name}", pt.visual_mesh()), contype=0, conaffinity=0,
+                  group=2, density=0.0, material=mat.name)
+
+
+CLUTTER_KINDS = ("label", "cable")
+
+
+def _add_clutter(spec: mujoco.MjSpec, index: int, rng: np.random.Generator) -> tuple[str, float]:
+    """A light occluder: a paper label (thin box) or a piece of cable (capsule).  Returns (kind, radius m)."""
+    body = spec.worldbody.add_body(name=f"clutter{index}")
+    body.add_freejoint(name=f"clutter{index}_free")
+    kind = CLUTTER_KINDS[int(rng.integers(0, 2))]
+    if kind == "label":
+        size = [rng.uniform(0.010, 0.018), rng.uniform(0.007, 0.012), 0.0004]
+        g = body.add_geom(name=f"clutter{index}_g", type=mujoco.mjtGeom.mjGEOM_BOX, size=size, density=700.0,
+                          rgba=[0.95, 0.95, rng.uniform(0.6, 0.95), 1], group=2)
+        radius = float(np.hypot(size[0], size[1]))
     else:
-        for k, prim in enumerate(pt.primitives):
-            body.add_geom(name=f"part{index}_v{k}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                          size=[prim.size[0], prim.size[1], 0.0], pos=list(prim.pos), contype=0, conaffinity=0,
-                          group=2, density=0.0, rgba=rgba.tolist())
-
-
-def _lying_pose(pt: PartType, xy: np.ndarray, yaw: float, drop: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position and quaternion (w, x, y, z) of a part frame lying in the tray.
-
-    Flat parts (washers) lie with their axis vertical; long parts on their side, axis
-    along `yaw`.  The part's centre is `drop` metres above its resting height."""
-    if pt.free_jaw_when_flat:
-        quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-        pos = np.array([xy[0], xy[1], TRAY_FLOOR_Z + drop])
-        return pos, quat
-    q_yaw = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-    q_side = np.array([np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0])  # local z -> world x
-    quat = np.zeros(4)
-    mujoco.mju_mulQuat(quat, q_yaw, q_side)
-    axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    centre = np.array([xy[0], xy[1], TRAY_FLOOR_Z + pt.radius + drop])
-    return centre - axis * pt.length / 2, quat
-
-
-def _footprint_radius(pt: PartType) -> float:
-    return pt.radius if pt.free_jaw_when_flat else max(pt.length / 2, pt.radius)
+        half = rng.uniform(0.02, 0.035)
+        colour = [[0.1, 0.1, 0.1, 1], [0.15, 0.3, 0.7, 1], [0.7, 0.15, 0.1, 1]][int(rng.integers(0, 3))]
+        g = body.add_geom(name=f"clutter{index}_g", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.0018, half, 0],
+                          quat=[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0], density=1400.0, rgba=colour, group=2)
+        radius = half + 0.002
+    g.contype, g.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
+    g.condim, g.friction = 4, [0.7, 0.01, 0.0005]
+    return kind, radius
 
 
 class Scene:
-    """A seeded bin-picking scene.  `reset(seed)` rebuilds, drops and settles the parts."""
+    """A seeded scene.  `reset(seed)` rebuilds, drops and settles the parts."""
 
     def __init__(self, config: SceneConfig) -> None:
         self.config = config
+        self.cell = make_workcell(config)
+        self.camera = WRIST_CAMERA if config.camera_mount == "wrist" else TOP_CAMERA
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
         self.parts: list[PartInstance] = []
+        self.clutter_body_ids: list[int] = []
         self.seed: int | None = None
+        self.start_qpos = robot.HOME_QPOS.copy()
         self._renderer = None
 
     # ---- building -------------------------------------------------------------------
-    def _sample_layout(self, rng: np.random.Generator) -> list[tuple[PartType, np.ndarray, float]]:
-        cfg = self.config
+    def sample_layout(self, rng: np.random.Generator) -> list[tuple[PartType, np.ndarray, float, float]]:
+        """(type, footprint centre xy, yaw, bottom z) of every part, drawn from rng."""
+        cfg, cell = self.config, self.cell
         types = [part_type(cfg.part_types[i]) for i in rng.integers(0, len(cfg.part_types), size=cfg.parts)]
-        lx, ly = (s / 2 for s in cfg.tray_size)
-        placed: list[tuple[PartType, np.ndarray, float]] = []
+        half = cell.pick_half * (0.7 if cfg.pile else 1.0)
+        placed: list[tuple[PartType, np.ndarray, float, float]] = []
         for pt in types:
-            r = _footprint_radius(pt)
+            r = pt.footprint_radius
+            lo, hi = cell.pick_centre - half + r + 0.004, cell.pick_centre + half - r - 0.004
+            if np.any(lo > hi):
+                raise ValueError(f"part type {pt.name} ({2 * r * 1000:.0f} mm across) does not fit the "
+                                 f"{cfg.workcell} pick area; use a larger tray_size")
             for _ in range(2000):
-                xy = TRAY_CENTER + rng.uniform([-lx + r + 0.004, -ly + r + 0.004], [lx - r - 0.004, ly - r - 0.004])
-                if all(np.linalg.norm(xy - q) >= r + _footprint_radius(o) + PART_GAP for o, q, _ in placed):
-                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi))))
+                xy = rng.uniform(lo, hi)
+                near = [(o, q, z) for o, q, _, z in placed if np.linalg.norm(xy - q) < r + o.footprint_radius]
+                if cfg.pile:
+                    bottom = max([z + o.height for o, _, z in near], default=cell.floor_z) + 0.002
+                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), bottom))
+                    break
+                if all(np.linalg.norm(xy - q) >= r + o.footprint_radius + PART_GAP for o, q, _, _ in placed):
+                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)),
+                                   cell.floor_z + float(rng.uniform(0.002, 0.01))))
                     break
             else:
-                raise ValueError(
-                    f"{cfg.parts} parts do not fit in a {cfg.tray_size[0]:.2f} x {cfg.tray_size[1]:.2f} m tray; "
-                    "use fewer parts or a larger tray_size")
+                raise ValueError(f"{cfg.parts} parts do not fit in the {cfg.workcell} pick area "
+                                 f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m); use fewer parts "
+                                 "or a larger tray_size")
         return placed
 
     def build(self, seed: int) -> None:
         """Compile the scene of this seed (parts at their drop poses, not yet settled)."""
         rng = np.random.default_rng(seed)
-        layout = self._sample_layout(rng)
+        self.sensor_rng = np.random.default_rng([seed, 11])
+        cfg = self.config
+        layout = self.sample_layout(rng)
         spec = robot.robot_spec()
         spec.delete(spec.key(robot.HOME_KEY))  # sized for the robot alone; the scene sets its own state
-        _add_environment(spec, self.config)
-        for i, (pt, _, _) in enumerate(layout):
-            tint = rng.uniform(-0.06, 0.06)
-            rgba = np.clip(np.array(pt.rgba) + [tint, tint, tint, 0.0], 0.0, 1.0)
-            _add_part(spec, i, pt, rgba)
+        _add_environment(spec, cfg, rng)
+        self.cell.build(spec)
+        if cfg.camera_mount == "wrist":
+            _add_wrist_camera(spec, cfg.fovy)
+        jit = cfg.randomize
+        cam_pos = np.array([*self.cell.pick_centre, self.cell.floor_z + cfg.camera_height])
+        cam_pos += rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
+        angles = rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
+        self.cell.add_top_camera(spec, cam_pos, yaw_jitter=angles[2], tilt=(angles[0], angles[1]))
+        for i, (pt, _, _, _) in enumerate(layout):
+            look = pt.look
+            spread = look.colour_jitter * (2.0 if jit.colours else 1.0)
+            tint = rng.uniform(-spread, spread, 3) if jit.colours else np.full(3, rng.uniform(-spread, spread))
+            _add_part(spec, i, pt, np.clip(np.array(look.rgba) + [*tint, 0.0], 0.0, 1.0))
+        clutter = [_add_clutter(spec, i, rng) for i in range(cfg.clutter)]
         self.close()
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         self.parts = []
-        for i, (pt, xy, yaw) in enumerate(layout):
+        top = max([z + pt.height for pt, _, _, z in layout], default=self.cell.floor_z)
+        for i, (pt, xy, yaw, bottom) in enumerate(layout):
             body = m.body(f"part{i}")
-            geoms = tuple(g for g in range(body.geomadr[0], body.geomadr[0] + body.geomnum[0]))
+            geoms = tuple(range(body.geomadr[0], body.geomadr[0] + body.geomnum[0]))
             self.parts.append(PartInstance(i, pt, body.id, geoms))
-            pos, quat = _lying_pose(pt, xy, yaw, drop=float(rng.uniform(0.002, 0.01)))
-            adr = m.jnt_qposadr[m.body_jntadr[body.id]]
-            d.qpos[adr:adr + 3], d.qpos[adr + 3:adr + 7] = pos, quat
+            self._set_free_pose(body.id, *rest_pose(pt, xy, yaw, bottom))
+        self.clutter_body_ids = []
+        for i, (_, radius) in enumerate(clutter):
+            body = m.body(f"clutter{i}")
+            self.clutter_body_ids.append(body.id)
+            half = np.maximum(self.cell.pick_half - radius, 0.005)
+            xy = self.cell.pick_centre + rng.uniform(-half, half)
+            self._set_free_pose(body.id, np.array([*xy, top + 0.01 + 0.006 * i]), _yaw_quat(rng.uniform(-np.pi, np.pi)))
         self.arm_qadr = np.array([m.joint(j).qposadr[0] for j in robot.ARM_JOINTS])
         self.arm_dofadr = np.array([m.joint(j).dofadr[0] for j in robot.ARM_JOINTS])
         self.arm_actuators = np.array([m.actuator(a).id for a in robot.ARM_ACTUATORS])
         self.gripper_actuator = m.actuator(robot.GRIPPER_ACTUATOR).id
-        d.qpos[self.arm_qadr] = robot.HOME_QPOS
-        d.ctrl[self.arm_actuators] = robot.HOME_QPOS
+        self.start_qpos = self._start_qpos()
+        d.qpos[self.arm_qadr] = self.start_qpos
+        d.ctrl[self.arm_actuators] = self.start_qpos
         d.ctrl[self.gripper_actuator] = robot.GRIPPER_STROKE
         mujoco.mj_forward(m, d)
         self.seed = seed
 
-    def place_part(self, index: int, xy, yaw: float, drop: float = 0.002) -> None:
-        """Put part `index` lying at tray position xy (world m), long axis at `yaw` rad (then settle)."""
-        part = self.parts[index]
+    def _start_qpos(self) -> np.ndarray:
+        """Home, or for an eye-in-hand camera the observation pose above the pick area."""
+        if self.config.camera_mount != "wrist":
+            return robot.HOME_QPOS.copy()
+        from controllers.ik import ArmIK, tool_down_pose
+
+        c = self.cell.pick_centre
+        T = tool_down_pose(np.array([c[0], c[1] - WRIST_CAMERA_POS[1], OBSERVE_HEIGHT]), 0.0)
+        res = ArmIK().solve(T, robot.HOME_QPOS)
+        if not res.converged:
+            raise RuntimeError("no IK solution for the eye-in-hand observation pose")
+        return res.q
+
+    def _set_free_pose(self, body_id: int, pos: np.ndarray, quat: np.ndarray) -> None:
         m, d = self.model, self.data
-        pos, quat = _lying_pose(part.type, np.asarray(xy, dtype=float), yaw, drop)
-        adr = m.jnt_qposadr[m.body_jntadr[part.body_id]]
+        adr = m.jnt_qposadr[m.body_jntadr[body_id]]
         d.qpos[adr:adr + 3], d.qpos[adr + 3:adr + 7] = pos, quat
-        d.qvel[m.body_dofadr[part.body_id]:m.body_dofadr[part.body_id] + 6] = 0.0
-        mujoco.mj_forward(m, d)
+        dof = m.body_dofadr[body_id]
+        d.qvel[dof:dof + 6] = 0.0
+
+    def place_part(self, index: int, xy, yaw: float, drop: float = 0.002) -> None:
+        """Put part `index` resting at pick-area position xy (world m), long axis at `yaw` rad (then settle)."""
+        part = self.parts[index]
+        self._set_free_pose(part.body_id, *rest_pose(part.type, np.asarray(xy, float), yaw, self.cell.floor_z + drop))
+        mujoco.mj_forward(self.model, self.data)
 
     def settle(self, lin_tol: float = 0.002, ang_tol: float = 0.05, still_steps: int = 50) -> float:
-        """Step until every part has been still for `still_steps` steps (or settle_s passed).
+        """Step until every part and occluder has moved with its support surface for `still_steps` steps
+        (or settle_s passed): at rest on a still surface, at belt speed on a running belt.
 
         Returns the settling time, seconds."""
         m, d = self.model, self.data
-        dofs = np.concatenate([np.arange(m.body_dofadr[p.body_id], m.body_dofadr[p.body_id] + 6) for p in self.parts])
-        lin = dofs.reshape(-1, 6)[:, :3].ravel()
-        ang = dofs.reshape(-1, 6)[:, 3:].ravel()
+        bodies = [p.body_id for p in self.parts] + self.clutter_body_ids
+        dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 6) for b in bodies])
+        lin, ang = dofs[:, :3], dofs[:, 3:]
+        v_surface = self.cell.surface_velocity()
         t0, still = d.time, 0
         while d.time - t0 < self.config.settle_s:
             mujoco.mj_step(m, d)
-            moving = np.abs(d.qvel[lin]).max() > lin_tol or np.abs(d.qvel[ang]).max() > ang_tol
+            moving = np.abs(d.qvel[lin] - v_surface).max() > lin_tol or np.abs(d.qvel[ang]).max() > ang_tol
             still = 0 if moving else still + 1
             if still >= still_steps:
                 break
@@ -258,14 +303,13 @@ class Scene:
         T[:3, 3] = self.data.xpos[part.body_id]
         return T
 
-    def in_tray(self, part: PartInstance) -> bool:
-        x, y, z = self.data.xpos[part.body_id]
-        lx, ly = (s / 2 for s in self.config.tray_size)
-        return abs(x - TRAY_CENTER[0]) < lx and abs(y - TRAY_CENTER[1]) < ly and z < TRAY_FLOOR_Z + 0.03
+    def part_point(self, part: PartInstance) -> np.ndarray:
+        """(3,) world position of the part's grasp point."""
+        T = self.part_pose(part)
+        return T[:3, :3] @ np.asarray(part.type.grasp_point) + T[:3, 3]
 
-    def in_drop_bin(self, part: PartInstance) -> bool:
-        x, y, z = self.data.xpos[part.body_id]
-        return abs(x - BIN_CENTER[0]) < BIN_SIZE[0] / 2 and abs(y - BIN_CENTER[1]) < BIN_SIZE[1] / 2 and z < 0.06
+    def in_pick_area(self, part: PartInstance) -> bool:
+        return self.cell.in_pick_area(self.part_point(part))
 
     # ---- rendering -------------------------------------------------------------------
     @property
@@ -276,9 +320,9 @@ class Scene:
             self._renderer = SceneRenderer(self)
         return self._renderer
 
-    def observe(self, camera: str = TOP_CAMERA):
-        """Render a Frame (RGB, depth, instance segmentation, K, pose) from a camera."""
-        return self.renderer.frame(camera)
+    def observe(self, camera: str | None = None):
+        """Render a Frame (RGB, depth, instance segmentation, K, pose) from a camera (default: the scene's)."""
+        return self.renderer.frame(camera or self.camera)
 
     def close(self) -> None:
         if self._renderer is not None:

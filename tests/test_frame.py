@@ -2,7 +2,7 @@ import numpy as np
 
 from sim.camera import backproject, project
 from sim.labels import ground_truth
-from sim.scene import TOP_CAMERA, TRAY_CENTER, TRAY_FLOOR_Z
+from sim.scene import TOP_CAMERA
 
 
 def test_frame_shapes_and_dtypes(settled_scene):
@@ -18,7 +18,7 @@ def test_frame_shapes_and_dtypes(settled_scene):
 
 def test_depth_of_the_tray_floor_is_right_to_1mm(settled_scene):
     f = settled_scene.observe(TOP_CAMERA)
-    floor = np.array([*TRAY_CENTER, TRAY_FLOOR_Z])
+    floor = np.array([*settled_scene.cell.pick_centre, settled_scene.cell.floor_z])
     uv, z = project(floor[None], f.K, f.T_world_camera)
     assert abs(z[0] - settled_scene.config.camera_height) < 1e-9
     # Every empty floor pixel near the centre lies on the plane z = TRAY_FLOOR_Z.
@@ -28,7 +28,7 @@ def test_depth_of_the_tray_floor_is_right_to_1mm(settled_scene):
     vv, uu = np.mgrid[win]
     pts = backproject(np.column_stack([uu[empty], vv[empty]]), f.depth[win][empty], f.K, f.T_world_camera)
     assert empty.sum() > 1000
-    assert np.abs(pts[:, 2] - TRAY_FLOOR_Z).max() < 0.001
+    assert np.abs(pts[:, 2] - settled_scene.cell.floor_z).max() < 0.001
 
 
 def test_projected_part_points_land_on_that_part(settled_scene):

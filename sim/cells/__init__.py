@@ -1,0 +1,24 @@
+"""Workcells: the fixed surroundings a scene's parts lie in and go to (tray, conveyor, fixture, table)."""
+
+from __future__ import annotations
+
+from sim.cells.base import PlaceTarget, Workcell
+from sim.cells.conveyor import BitsConveyor, SortingConveyor
+from sim.cells.fixture import FixtureCell
+from sim.cells.table import HouseholdTable
+from sim.cells.tray import TrayCell
+
+WORKCELLS: dict[str, type[Workcell]] = {
+    "tray": TrayCell, "conveyor": SortingConveyor, "bits": BitsConveyor, "fixture": FixtureCell,
+    "table": HouseholdTable,
+}
+
+__all__ = ["WORKCELLS", "PlaceTarget", "Workcell", "make_workcell"]
+
+
+def make_workcell(config) -> Workcell:
+    """The workcell named by `config.workcell`; the error names the valid ones."""
+    try:
+        return WORKCELLS[config.workcell](config)
+    except KeyError:
+        raise ValueError(f"unknown workcell {config.workcell!r}; valid: {', '.join(WORKCELLS)}") from None

@@ -1,0 +1,52 @@
+"""fixture-v0's workcell: pins and terminals in a tray, set into the nests of a fixture plate."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from sim.catalog import part_type
+from sim.cells.base import PlaceTarget, add_open_box, env_geom
+from sim.cells.nests import nest_row
+from sim.cells.tray import TRAY_WALL_HEIGHT, TrayCell
+
+
+PLATE_CENTER = np.array([0.2, -0.40])
+PLATE_TOP_Z = 0.02
+NEST_CLEARANCE_M = 0.0005
+NEST_WALL_M = 0.003
+
+
+class FixtureCell(TrayCell):
+    """Parts in a tray; each picked part goes into the nest of its type (0.5 mm clearance)."""
+
+    floor_geoms = ("table", "tray_floor", "fixture_plate")
+
+    def __init__(self, config) -> None:
+        super().__init__(config)
+        types = [part_type(n) for n in dict.fromkeys(config.part_types)]
+        self.nests, row_len = nest_row(types, PLATE_CENTER, PLATE_TOP_Z, NEST_CLEARANCE_M, NEST_CLEARANCE_M)
+        self.plate_half = (row_len / 2 + 0.01, 0.035)
+
+    def build(self, spec) -> None:
+        add_open_box(spec.worldbody, "tray", self.pick_centre, self.config.tray_size, TRAY_WALL_HEIGHT, self.floor_z,
+                     self.floor_z, [0.28, 0.36, 0.46, 1])
+        plate = spec.worldbody.add_body(name="fixture", pos=[*PLATE_CENTER, 0.0])
+        env_geom(plate, name="fixture_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
+                 size=[*self.plate_half, PLATE_TOP_Z / 2], pos=[0, 0, PLATE_TOP_Z / 2], rgba=[0.55, 0.57, 0.6, 1])
+        for i, nest in enumerate(self.nests.values()):
+            nest.build(spec.worldbody, f"nest{i}", NEST_WALL_M, [0.35, 0.37, 0.42, 1])
+
+    def wants(self, class_name: str) -> bool:
+        return class_name in self.nests
+
+    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
+        if class_name not in self.nests:
+            raise ValueError(f"no nest for class {class_name!r}")
+        return self.nests[class_name].place_target()
+
+    def judge_place(self, scene, part) -> str | None:
+        if part.type.class_name not in self.nests:
+            return f"picked a {part.type.class_name}, which the task leaves on the belt"
+        T = scene.part_pose(part)
+        return self.nests[part.type.class_name].judge(scene.part_point(part), T[:3, :3] @ part.type.long_axis)

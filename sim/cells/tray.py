@@ -1,0 +1,40 @@
+"""bin-v0's workcell: a shallow tray of parts and a drop bin beside it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.cells.base import PlaceTarget, Workcell, add_open_box, in_box
+
+TRAY_WALL_HEIGHT = 0.04  # m above the floor
+BIN_CENTER = np.array([0.15, -0.42])
+BIN_SIZE = (0.16, 0.14)  # m, inner x, y
+BIN_FLOOR_Z = 0.008
+BIN_WALL_HEIGHT = 0.05
+RELEASE_Z = 0.15  # m, fingertip height over the drop bin when the gripper opens
+
+
+class TrayCell(Workcell):
+    """Parts in a tray (inner size from the config), picked into a drop bin."""
+
+    floor_z = 0.01
+    floor_geoms = ("table", "tray_floor", "drop_bin_floor")
+
+    def __init__(self, config) -> None:
+        super().__init__(config)
+        self.pick_centre = np.array([0.45, 0.0])
+        self.pick_half = np.array(config.tray_size) / 2
+
+    def build(self, spec) -> None:
+        add_open_box(spec.worldbody, "tray", self.pick_centre, self.config.tray_size, TRAY_WALL_HEIGHT, self.floor_z,
+                     self.floor_z, [0.28, 0.36, 0.46, 1])
+        add_open_box(spec.worldbody, "drop_bin", BIN_CENTER, BIN_SIZE, BIN_WALL_HEIGHT, BIN_FLOOR_Z, BIN_FLOOR_Z,
+                     [0.55, 0.33, 0.17, 1])
+
+    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
+        return PlaceTarget(xy=BIN_CENTER.copy(), release_z=RELEASE_Z)
+
+    def judge_place(self, scene, part) -> str | None:
+        if in_box(scene.part_point(part), BIN_CENTER, BIN_SIZE, BIN_FLOOR_Z, 0.06):
+            return None
+        return "released part did not land in the drop bin"
