@@ -26,6 +26,8 @@ from detector.candidates import GraspPose
 from sim import robot
 from sim.scene import Scene
 
+IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
+
 
 @dataclass(frozen=True, kw_only=True)
 class ExecutorConfig:
@@ -272,6 +274,7 @@ class GraspExecutor:
             self._judge_lift(lifted, target_instance)
             phase = Phase.HOLD
             held = self.scene.parts[lifted[0]]
+            self._hand_offset0 = self._in_hand_offset(held)
             self._watch = lambda: self._ensure_held(held, Phase.HOLD)
             for _ in range(int(round(cfg.hold_s / cfg.control_dt))):
                 self._step(phase)
@@ -296,7 +299,7 @@ class GraspExecutor:
             attempt.reason = "lifted, held and placed"
             if cfg.retreat:
                 phase = Phase.RETREAT
-                self._move(phase, self.ik.fk(robot.HOME_QPOS), cfg.speed, require_reach=False)
+                self._move(phase, self.ik.fk(self.scene.start_qpos), cfg.speed, require_reach=False)
         except _Abort as abort:
             attempt.outcome, attempt.reason = abort.outcome, abort.reason
         attempt.phase = phase
@@ -346,7 +349,8 @@ class GraspExecutor:
             raise _Abort(Outcome.MISSED, "fingers closed on nothing")
         T_lift = grasp_at(d.time + 0.3)
         T_lift[2, 3] += cfg.lift_height
-        self._track(Phase.LIFT, grasp_at, lambda t: T_lift, max(0.4, 1.875 * cfg.lift_height / (2 * cfg.approach_speed)))
+        lift_s = max(0.4, 1.875 * cfg.lift_height / (2 * cfg.approach_speed))
+        self._track(Phase.LIFT, grasp_at, lambda t: T_lift, lift_s)
         self._q_cmd = None
         return T_lift
 
@@ -388,12 +392,12 @@ class GraspExecutor:
                 T_up = T_now.copy()
                 T_up[2, 3] = 0.2
                 self._move(Phase.RETREAT, T_up, self.config.approach_speed, require_reach=False)
-            self._move(Phase.RETREAT, self.ik.fk(robot.HOME_QPOS), self.config.speed, require_reach=False)
+            self._move(Phase.RETREAT, self.ik.fk(self.scene.start_qpos), self.config.speed, require_reach=False)
         except _Abort:  # no collision-free path home: put the arm there (documented reset)
             d = self.scene.data
-            d.qpos[self.scene.arm_qadr] = robot.HOME_QPOS
+            d.qpos[self.scene.arm_qadr] = self.scene.start_qpos
             d.qvel[self.scene.arm_dofadr] = 0.0
-            d.ctrl[self.scene.arm_actuators] = robot.HOME_QPOS
+            d.ctrl[self.scene.arm_actuators] = self.scene.start_qpos
             mujoco.mj_forward(self.scene.model, d)
 
     def _judge_lift(self, lifted: list[int], target: int | None) -> None:
@@ -404,8 +408,17 @@ class GraspExecutor:
         if target is not None and lifted[0] != target:
             raise _Abort(Outcome.WRONG_PART, f"lifted part {lifted[0]} instead of part {target}")
 
+    def _in_hand_offset(self, part) -> np.ndarray:
+        """(3,) the part's position in the TCP frame, m."""
+        d = self.scene.data
+        R = d.site_xmat[self.tcp_site].reshape(3, 3)
+        return R.T @ (d.xpos[part.body_id] - d.site_xpos[self.tcp_site])
+
     def _ensure_held(self, part, phase: Phase) -> None:
-        if part.index not in self._pinched():
+        """Held: touched by both fingers, or (contacts on curved parts flicker) still where it sat in the hand."""
+        if part.index in self._pinched():
+            return
+        if np.linalg.norm(self._in_hand_offset(part) - self._hand_offset0) > IN_HAND_TOL_M:
             raise _Abort(Outcome.SLIP, f"part dropped during {phase.value}")
 
     def _equivalent_grasp(self, T: np.ndarray) -> np.ndarray:

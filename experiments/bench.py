@@ -50,12 +50,15 @@ def bench_render(scene: Scene, n: int = 30) -> dict:
     }
 
 
+TRAY_PICK_CENTRE = np.array([0.45, 0.0])  # bin-v0's tray, world m
+
+
 def bench_ik(n: int = 50, seed: int = 0) -> dict:
     ik = ArmIK()
     rng = np.random.default_rng(seed)
     times, converged = [], 0
     for _ in range(n):
-        p = np.array([*(scene.cell.pick_centre + rng.uniform(-0.12, 0.12, 2)), rng.uniform(scene.cell.floor_z, 0.3)])
+        p = np.array([*(TRAY_PICK_CENTRE + rng.uniform(-0.12, 0.12, 2)), rng.uniform(0.01, 0.3)])
         T = tool_down_pose(p, rng.uniform(-np.pi / 2, np.pi / 2))
         t = time.perf_counter()
         res = ik.solve(T, HOME_QPOS)

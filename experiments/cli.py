@@ -234,7 +234,7 @@ def _cmd_render(args) -> int:
     from detector.oracle import OracleProposer
     from experiments.pictures import contact_sheet, depth_image, labelled_rgb, segmentation_image, write_png
     from sim.labels import ground_truth
-    from sim.scene import TOP_CAMERA, VIEW_CAMERA, Scene
+    from sim.scene import VIEW_CAMERA, Scene
 
     config = _scene_config(args)
     args.out.mkdir(parents=True, exist_ok=True)

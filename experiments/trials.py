@@ -23,8 +23,8 @@ from detector.lifting import lift
 from detector.proposer import make_proposer
 from experiments import results
 from experiments.metrics import format_table, summarize
-from sim.config import SceneConfig
 from sim.catalog import CLASS_NAMES
+from sim.config import SceneConfig
 from sim.labels import ground_truth
 from sim.scene import Scene
 
@@ -103,7 +103,8 @@ class TrialRunner:
                         place_class=seen_class)
                     outcome, reason = attempt.outcome, attempt.reason
                     if outcome is Outcome.MISSED and label and err_mm is not None and err_mm > 500 * label.width_m:
-                        outcome, reason = Outcome.CENTER_OFFSET, f"proposed centre {err_mm:.1f} mm off the part ({reason})"
+                        outcome = Outcome.CENTER_OFFSET
+                        reason = f"proposed centre {err_mm:.1f} mm off the part ({reason})"
                     row.update(attempt.to_dict(), outcome=outcome.value, reason=reason)
             row.update(
                 success=Outcome(row["outcome"]).is_success,

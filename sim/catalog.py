@@ -51,7 +51,7 @@ MM = 1e-3
 def ring(inner: float, outer: float, thickness: float, z0: float = 0.0, segments: int = RING_SEGMENTS,
          gap_segments: int = 0, centre=(0.0, 0.0)) -> tuple[Primitive, ...]:
     """An annulus about +z as `segments` boxes (leaving out `gap_segments` for a split ring), metres."""
-    r_mid, width = (inner + outer) / 2, (outer - inner) / 2
+    r_mid, width = (inner + outer) / 2, outer - inner
     half_chord = outer * math.tan(math.pi / segments)  # no gaps at the rim
     out = []
     for i in range(gap_segments, segments):
@@ -72,8 +72,8 @@ def _cylinder(radius: float, z0: float, z1: float) -> Primitive:
 
 
 def _box(lo, hi) -> Primitive:
-    return Primitive(kind="box", size=tuple((b - a) / 2 for a, b in zip(lo, hi)),
-                     pos=tuple((a + b) / 2 for a, b in zip(lo, hi)))
+    return Primitive(kind="box", size=tuple((b - a) / 2 for a, b in zip(lo, hi, strict=False)),
+                     pos=tuple((a + b) / 2 for a, b in zip(lo, hi, strict=False)))
 
 
 def _axial_grasp_z(primitives) -> float:
@@ -200,7 +200,7 @@ def screwdriver_bit(kind: str) -> PartType:
         tip = (_cylinder(tip_d / 2 * 0.75, shank_l, total - 2 * MM), _cylinder(tip_d / 2, total - 2 * MM, total))
     else:  # flat blade
         tip = (_cylinder(2.0 * MM, shank_l, shank_l + tip_l / 2),
-               Primitive(kind="box", size=(tip_d / 2, 0.4 * MM, tip_l / 4), pos=(0.0, 0.0, total - tip_l / 4)))
+               Primitive(kind="box", size=(0.4 * MM, tip_d / 2, tip_l / 4), pos=(0.0, 0.0, total - tip_l / 4)))
     prims = (shank, *tip)
     return PartType(name=f"bit_{kind}", standard="ISO 1173 C6.3 hex shank", class_name=f"bit_{kind}",
                     primitives=prims, rest="side", jaw="across", grasp_point=(0.0, 0.0, _axial_grasp_z(prims)),

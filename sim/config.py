@@ -166,7 +166,7 @@ SCENES: dict[str, SceneConfig] = {
     "bits-v0": SceneConfig(workcell="bits", parts=1, part_types=BIT_NAMES),
     "fixture-v0": SceneConfig(workcell="fixture", parts=6,
                               part_types=("pin_4x20", "ring_terminal_M5", "fork_terminal_M5", "connector_4p")),
-    "household-v0": SceneConfig(workcell="table", parts=6, camera_mount="wrist", fovy=58.0, tray_size=(0.46, 0.36),
+    "household-v0": SceneConfig(workcell="table", parts=6, camera_mount="wrist", fovy=58.0, tray_size=(0.50, 0.40),
                                 part_types=("tissue_pack", "cup", "stick", "glue_tube", "cream_jar", "cola_can"),
                                 sensor=SensorConfig(depth_noise=0.002, edge_dropout=0.3, specular_dropout=0.3,
                                                     rgb_noise=2.0)),
@@ -202,13 +202,13 @@ def _convert(name: str, current, text: str):
 
 
 def _apply(obj, overrides: dict[str, str], prefix: str):
-    fields = {f.name for f in dataclasses.fields(obj)}
+    fields = [f.name for f in dataclasses.fields(obj)]
     changes, nested = {}, {}
     for name, text in overrides.items():
         head, dot, rest = name.partition(".")
         if head not in fields:
-            raise ValueError(f"unknown scene option {prefix}{head!r}; valid: "
-                             f"{', '.join(prefix + f for f in sorted(fields))}")
+            raise ValueError(f"unknown scene option {prefix + head!r}; valid: "
+                             f"{', '.join(prefix + f for f in fields)}")
         current = getattr(obj, head)
         if dataclasses.is_dataclass(current):
             if not dot:

@@ -13,17 +13,18 @@ import mujoco
 import numpy as np
 
 from sim import robot
+from sim.catalog import part_type
 from sim.cells import make_workcell
 from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE, TOP_CAMERA
 from sim.config import SceneConfig
 from sim.parts import PartType
-from sim.catalog import part_type
 
 VIEW_CAMERA = "view"
 WRIST_CAMERA = "wrist"
 PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
 WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the palm, looking down the tool axis
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
+_START_POSES: dict[tuple, np.ndarray] = {}  # start joint angles by TCP position (IK solved once)
 
 
 @dataclass(frozen=True)
@@ -72,11 +73,12 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Ge
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
     spec.stat.extent = 1.5
     spec.stat.center = [0.3, 0.0, 0.2]
-    rnd = config.randomize
+    rnd = config.randomize  # draws only for what is randomized, so other scenes keep their layouts
     key = float(rng.choice(rnd.light_levels)) if rnd.light_levels else config.light
-    tilt = np.radians(rnd.light_dir_deg) * np.sqrt(rng.uniform())
-    azimuth = rng.uniform(-np.pi, np.pi)
-    direction = [np.sin(tilt) * np.cos(azimuth), -0.2 + np.sin(tilt) * np.sin(azimuth), -1.0]
+    direction = [0.0, -0.2, -1.0]
+    if rnd.light_dir_deg:
+        tilt, azimuth = np.radians(rnd.light_dir_deg) * np.sqrt(rng.uniform()), rng.uniform(-np.pi, np.pi)
+        direction = [np.sin(tilt) * np.cos(azimuth), -0.2 + np.sin(tilt) * np.sin(azimuth), -1.0]
     wb = spec.worldbody
     wb.add_light(name="key", pos=[0.45, 0.3, 1.6], dir=direction, diffuse=[0.75 * key] * 3,
                  specular=[0.2 * key] * 3, castshadow=config.quality)
@@ -184,8 +186,7 @@ class Scene:
                     placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), bottom))
                     break
                 if all(np.linalg.norm(xy - q) >= r + o.footprint_radius + PART_GAP for o, q, _, _ in placed):
-                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)),
-                                   cell.floor_z + float(rng.uniform(0.002, 0.01))))
+                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), cell.floor_z))  # drop drawn in build
                     break
             else:
                 raise ValueError(f"{cfg.parts} parts do not fit in the {cfg.workcell} pick area "
@@ -207,8 +208,10 @@ class Scene:
             _add_wrist_camera(spec, cfg.fovy)
         jit = cfg.randomize
         cam_pos = np.array([*self.cell.pick_centre, self.cell.floor_z + cfg.camera_height])
-        cam_pos += rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
-        angles = rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
+        angles = np.zeros(3)
+        if jit.camera_mm or jit.camera_deg:
+            cam_pos += rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
+            angles = rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
         self.cell.add_top_camera(spec, cam_pos, yaw_jitter=angles[2], tilt=(angles[0], angles[1]))
         for i, (pt, _, _, _) in enumerate(layout):
             look = pt.look
@@ -223,6 +226,8 @@ class Scene:
         self.parts = []
         top = max([z + pt.height for pt, _, _, z in layout], default=self.cell.floor_z)
         for i, (pt, xy, yaw, bottom) in enumerate(layout):
+            if not cfg.pile:
+                bottom += float(rng.uniform(0.002, 0.01))  # drop height
             body = m.body(f"part{i}")
             geoms = tuple(range(body.geomadr[0], body.geomadr[0] + body.geomnum[0]))
             self.parts.append(PartInstance(i, pt, body.id, geoms))
@@ -246,17 +251,24 @@ class Scene:
         self.seed = seed
 
     def _start_qpos(self) -> np.ndarray:
-        """Home, or for an eye-in-hand camera the observation pose above the pick area."""
-        if self.config.camera_mount != "wrist":
+        """Where the arm starts: the eye-in-hand observation pose above the pick area, the workcell's
+        ready pose, or home."""
+        if self.config.camera_mount == "wrist":
+            c = self.cell.pick_centre
+            position = np.array([c[0], c[1] - WRIST_CAMERA_POS[1], OBSERVE_HEIGHT])
+        elif self.cell.ready_tcp is not None:
+            position = np.array(self.cell.ready_tcp)
+        else:
             return robot.HOME_QPOS.copy()
-        from controllers.ik import ArmIK, tool_down_pose
+        key = tuple(np.round(position, 6))
+        if key not in _START_POSES:
+            from controllers.ik import ArmIK, tool_down_pose
 
-        c = self.cell.pick_centre
-        T = tool_down_pose(np.array([c[0], c[1] - WRIST_CAMERA_POS[1], OBSERVE_HEIGHT]), 0.0)
-        res = ArmIK().solve(T, robot.HOME_QPOS)
-        if not res.converged:
-            raise RuntimeError("no IK solution for the eye-in-hand observation pose")
-        return res.q
+            res = ArmIK().solve(tool_down_pose(position, 0.0), robot.HOME_QPOS)
+            if not res.converged:
+                raise RuntimeError(f"no IK solution for the start pose at {position.tolist()} m")
+            _START_POSES[key] = res.q
+        return _START_POSES[key].copy()
 
     def _set_free_pose(self, body_id: int, pos: np.ndarray, quat: np.ndarray) -> None:
         m, d = self.model, self.data

@@ -7,6 +7,7 @@ import pytest
 from experiments import dataset
 from experiments.cli import main
 from experiments.datagen import DatagenSpec, generate
+from sim.catalog import CLASS_NAMES
 from sim.config import SceneConfig
 
 SPEC = DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=4, width=320, height=240), frames=6,
@@ -58,7 +59,7 @@ def test_coco_round_trip_masks_and_fields(tiny):
 
     root, _ = tiny
     coco = json.loads((root / "coco" / "train.json").read_text())
-    assert [c["name"] for c in coco["categories"]] == ["screw", "washer", "pin"]
+    assert [c["name"] for c in coco["categories"]] == list(CLASS_NAMES)  # global class ids, one list for every scene
     ann = coco["annotations"][0]
     image = next(im for im in coco["images"] if im["id"] == ann["image_id"])
     masks = cv2.imread(str(root / "masks" / f"{image['frame']}.png"), cv2.IMREAD_UNCHANGED).astype(int) - 1

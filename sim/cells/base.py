@@ -71,6 +71,7 @@ class Workcell:
     floor_z = 0.01
     camera_yaw = 0.0
     floor_geoms: tuple[str, ...] = ("table",)
+    ready_tcp: tuple[float, float, float] | None = None  # where the tool waits (tool down), m; None = home
 
     def __init__(self, config) -> None:
         self.config = config
@@ -83,7 +84,7 @@ class Workcell:
         """The fixed eye-to-hand camera looking straight down (then tilted by `tilt` rad about x, y)."""
         yaw = self.camera_yaw + yaw_jitter
         q = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-        for axis, angle in zip((0, 1), tilt):
+        for axis, angle in zip((0, 1), tilt, strict=False):
             r = np.zeros(4)
             r[0], r[1 + axis] = np.cos(angle / 2), np.sin(angle / 2)
             out = np.zeros(4)

@@ -33,6 +33,7 @@ SLOT_WALL_M = 0.004
 class _Belt(Workcell):
     floor_z = DECK_TOP_Z
     camera_yaw = np.pi / 2  # image +u along the belt (+y)
+    ready_tcp = (BELT_X, 0.12, 0.18)  # above the belt, downstream of the camera's view
 
     def __init__(self, config) -> None:
         super().__init__(config)
@@ -68,12 +69,12 @@ class SortingConveyor(_Belt):
         if len(classes) > len(SORT_BIN_XY):
             raise ValueError(f"conveyor sorting has {len(SORT_BIN_XY)} bins, but part_types hold "
                              f"{len(classes)} classes ({', '.join(classes)})")
-        self.bins = {c: np.array(xy) for c, xy in zip(classes, SORT_BIN_XY)}
+        self.bins = {c: np.array(xy) for c, xy in zip(classes, SORT_BIN_XY, strict=False)}
 
     def build(self, spec) -> None:
         self.build_belt(spec)
         colours = ([0.55, 0.33, 0.17, 1], [0.2, 0.45, 0.25, 1], [0.25, 0.3, 0.55, 1], [0.55, 0.5, 0.2, 1])
-        for i, (cls, xy) in enumerate(self.bins.items()):
+        for i, xy in enumerate(self.bins.values()):
             add_open_box(spec.worldbody, f"sort_bin{i}", xy, SORT_BIN_SIZE, SORT_BIN_WALL, SORT_BIN_FLOOR_Z,
                          SORT_BIN_FLOOR_Z, colours[i])
 

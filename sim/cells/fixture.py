@@ -10,7 +10,6 @@ from sim.cells.base import PlaceTarget, add_open_box, env_geom
 from sim.cells.nests import nest_row
 from sim.cells.tray import TRAY_WALL_HEIGHT, TrayCell
 
-
 PLATE_CENTER = np.array([0.2, -0.40])
 PLATE_TOP_Z = 0.02
 NEST_CLEARANCE_M = 0.0005

@@ -128,7 +128,7 @@ def nest_row(types: list[PartType], centre, floor_z: float, clearance: float, ax
         widths.append(hi[1] - lo[1] + 2 * clearance + 2 * WALL_M)
     length = sum(widths) + spacing * (len(types) - 1)
     nests, x = {}, float(centre[0]) - length / 2
-    for pt, width in zip(types, widths):
+    for pt, width in zip(types, widths, strict=False):
         nests[pt.class_name] = Nest(pt, np.array([x + width / 2, float(centre[1])]), np.pi / 2, floor_z, clearance,
                                      axial_clearance)
         x += width + spacing
