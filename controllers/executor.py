@@ -83,6 +83,7 @@ class GraspExecutor:
         self.scene = scene
         self.ik = ik or ArmIK()
         self.config = config
+        self.on_step = None  # called after every control step (a video recorder)
         self._bind()
 
     def _bind(self) -> None:
@@ -151,6 +152,8 @@ class GraspExecutor:
             raise _Abort(Outcome.TIMEOUT, f"{phase.value} ran past {self.config.phase_timeout_s:.1f} s")
         if self._watch is not None:
             self._watch()
+        if self.on_step is not None:
+            self.on_step()
 
     def _plan(self, T_goal: np.ndarray, q_start: np.ndarray) -> list[np.ndarray]:
         """IK waypoints along the straight line (position) and slerp (orientation) to T_goal."""

@@ -1,4 +1,4 @@
-"""Command line: `binpick trials | datagen | eval | stats | measure | train | report | render | bench`.
+"""Command line: `binpick trials | datagen | eval | stats | measure | train | report | render | gallery | bench`.
 
 Bad input ends with one line on stderr naming the problem and the valid choices, and
 exit code 2; results already written are never touched by a refused run.
@@ -65,6 +65,7 @@ def _build_parser() -> argparse.ArgumentParser:
     t.add_argument("--proposer-set", dest="proposer_sets", action="append", default=[], metavar="NAME=VALUE",
                    help="proposer option, e.g. noise_px=2 for the oracle (repeatable)")
     t.add_argument("--resume", action="store_true", help="continue the run already in --out")
+    t.add_argument("--video", type=int, default=0, metavar="K", help="record the first K trials as MP4 (view camera)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = sub.add_parser("datagen", help="generate a labeled synthetic dataset (COCO, YOLO, Cornell labels)")
     g.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
@@ -114,6 +115,10 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="scene seed")
     r.add_argument("--out", type=Path, default=Path("docs"), help="folder for the PNGs")
     r.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help="scene option")
+    gl = sub.add_parser("gallery", help="write one PNG: RGB, depth and a view of every scene")
+    gl.add_argument("--out", type=Path, default=Path("docs/gallery.png"), help="PNG to write")
+    gl.add_argument("--seed", type=int, default=1, help="scene seed")
+    gl.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene ids (default: all)")
     b = sub.add_parser("bench", help="measure physics, rendering, IK and trial speed; write JSON + Markdown")
     b.add_argument("--out", type=Path, default=Path("bench"), help="report folder")
     b.add_argument("--trials", type=int, default=10, help="trials per worker setting")
@@ -125,6 +130,8 @@ def _cmd_trials(args) -> int:
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
     _check_workers(args.workers)
+    if args.video < 0:
+        raise ValueError(f"--video must be >= 0 trials, got {args.video}")
     config = _scene_config(args)
     if args.out is None:
         import time
@@ -132,7 +139,7 @@ def _cmd_trials(args) -> int:
         args.out = Path("runs") / f"{args.scene}_{args.proposer}_seed{args.seed}_{time.strftime('%Y%m%d-%H%M%S')}"
     spec = TrialSpec(scene=args.scene, scene_config=config, proposer=args.proposer,
                      proposer_args=_proposer_args(args), seed=args.seed)
-    summary = run_trials(spec, args.trials, args.out, workers=args.workers, resume=args.resume,
+    summary = run_trials(spec, args.trials, args.out, workers=args.workers, resume=args.resume, video=args.video,
                          progress=not args.no_progress)
     print(summary["table"])
     print(f"results in {args.out}/ (attempts.jsonl, summary.json, summary.md)")
@@ -230,6 +237,19 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_gallery(args) -> int:
+    from experiments.pictures import scene_gallery, write_png
+    from sim.config import scene_config
+
+    ids = [s for s in args.scenes.split(",") if s]
+    for scene_id in ids:
+        scene_config(scene_id)  # unknown ids: one clear line
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_png(args.out, scene_gallery(ids, args.seed))
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_render(args) -> int:
     from detector.oracle import OracleProposer
     from experiments.pictures import contact_sheet, depth_image, labelled_rgb, segmentation_image, write_png
@@ -280,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         commands = {"trials": _cmd_trials, "datagen": _cmd_datagen, "eval": _cmd_eval, "stats": _cmd_stats,
                     "measure": _cmd_measure, "train": _cmd_train, "report": _cmd_report,
-                    "render": _cmd_render, "bench": _cmd_bench}
+                    "render": _cmd_render, "gallery": _cmd_gallery, "bench": _cmd_bench}
         return commands[args.command](args)
     except TypeError as e:  # unknown keyword of a proposer
         print(f"binpick: error: {e}", file=sys.stderr)

@@ -10,13 +10,25 @@ import numpy as np
 from sim.camera import Frame
 from sim.labels import PartLabel
 
+DEPTH_SPAN_M = 0.03  # depth pictures span this much above the dominant surface (nearer saturates)
+
 
 def depth_image(depth: np.ndarray) -> np.ndarray:
-    """(H, W, 3) uint8 RGB colour map of a depth image (near = bright), scaled to its own range."""
+    """(H, W, 3) uint8 RGB colour map of a depth image (near = bright), from the nearest pixels to the
+    dominant surface (the tray floor, the belt), so that small parts stand out; missing depth (0) is black."""
     valid = np.isfinite(depth) & (depth > 0)
-    lo, hi = np.percentile(depth[valid], [1, 99]) if valid.any() else (0.0, 1.0)
+    H, W = depth.shape
+    centre = depth[H // 4:3 * H // 4, W // 4:3 * W // 4]
+    centre = centre[np.isfinite(centre) & (centre > 0)]
+    if not valid.any():
+        lo, hi = 0.0, 1.0
+    else:
+        hi = float(np.median(centre)) if centre.size else float(np.median(depth[valid]))
+        lo = min(max(float(np.percentile(depth[valid], 0.5)), hi - DEPTH_SPAN_M), hi - 0.01)
     scaled = np.clip((hi - depth) / max(hi - lo, 1e-6), 0, 1)
-    return cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_VIRIDIS)[..., ::-1]
+    out = cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_VIRIDIS)[..., ::-1].copy()
+    out[~valid] = 0
+    return out
 
 
 def segmentation_image(seg: np.ndarray) -> np.ndarray:
@@ -60,6 +72,29 @@ def contact_sheet(images: list[np.ndarray], titles: list[str], cols: int = 2) ->
         sheet[y + 24:y + 24 + h, c * w:(c + 1) * w] = tile
         cv2.putText(sheet, title, (c * w + 6, y + 17), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     return sheet
+
+
+def scene_gallery(scene_ids: list[str], seed: int) -> np.ndarray:
+    """One row per scene: the scene camera's RGB (labelled, with the oracle's grasp), its depth, the view."""
+    from detector.oracle import OracleProposer
+    from sim.config import scene_config
+    from sim.labels import ground_truth
+    from sim.scene import VIEW_CAMERA, Scene
+
+    images, titles = [], []
+    for scene_id in scene_ids:
+        scene = Scene(scene_config(scene_id))
+        scene.reset(seed)
+        frame = scene.observe()
+        labels = ground_truth(scene, frame, scene.camera)
+        oracle = OracleProposer()
+        oracle.reset(scene)
+        best = next(iter(oracle.propose(frame)), None)
+        chosen = (best.u, best.v, best.angle, best.width_px) if best else None
+        images += [labelled_rgb(frame, labels, chosen), depth_image(frame.depth), scene.renderer.rgb(VIEW_CAMERA)]
+        titles += [f"{scene_id}: {scene.camera} camera RGB", f"{scene_id}: depth", f"{scene_id}: view"]
+        scene.close()
+    return contact_sheet(images, titles, cols=3)
 
 
 def write_png(path: Path, rgb: np.ndarray) -> None:

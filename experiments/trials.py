@@ -23,6 +23,7 @@ from detector.lifting import lift
 from detector.proposer import make_proposer
 from experiments import results
 from experiments.metrics import format_table, summarize
+from experiments.video import TrialVideo
 from sim.catalog import CLASS_NAMES
 from sim.config import SceneConfig
 from sim.labels import ground_truth
@@ -61,7 +62,8 @@ class TrialRunner:
         self.ik = ArmIK()
         self.proposer = make_proposer(spec.proposer, **spec.proposer_args)
 
-    def run(self, index: int) -> dict:
+    def run(self, index: int, video: Path | None = None) -> dict:
+        """One trial; `video`: write an MP4 of the attempt from the view camera there."""
         t0 = time.perf_counter()
         seed = self.spec.trial_seed(index)
         scene = self.scene
@@ -98,9 +100,15 @@ class TrialRunner:
                 except ValueError as e:
                     row.update(outcome=Outcome.MISSED.value, reason=str(e), phase="PREGRASP")
                 else:
-                    attempt = GraspExecutor(scene, self.ik).execute(
-                        grasp, target, surface_velocity=scene.cell.surface_velocity(), t_observed=frame.time,
-                        place_class=seen_class)
+                    executor = GraspExecutor(scene, self.ik)
+                    recorder = TrialVideo(scene, video) if video is not None else None
+                    executor.on_step = recorder
+                    try:
+                        attempt = executor.execute(grasp, target, surface_velocity=scene.cell.surface_velocity(),
+                                                   t_observed=frame.time, place_class=seen_class)
+                    finally:
+                        if recorder is not None:
+                            recorder.close()
                     outcome, reason = attempt.outcome, attempt.reason
                     if outcome is Outcome.MISSED and label and err_mm is not None and err_mm > 500 * label.width_m:
                         outcome = Outcome.CENTER_OFFSET
@@ -141,10 +149,17 @@ class TrialRunner:
 
 
 _worker: TrialRunner | None = None
+_video_dir: Path | None = None
+_video_count = 0
 
 
-def _init_worker(spec: TrialSpec) -> None:
-    global _worker
+def _video_path(video_dir: Path | None, count: int, index: int) -> Path | None:
+    return video_dir / f"trial_{index:04d}.mp4" if video_dir is not None and index < count else None
+
+
+def _init_worker(spec: TrialSpec, video_dir: Path | None = None, video_count: int = 0) -> None:
+    global _worker, _video_dir, _video_count
+    _video_dir, _video_count = video_dir, video_count
     # One thread per worker process: workers already fill the cores, and oversubscribed
     # OpenMP threads (torch) or llvmpipe threads slow everything down many times over.
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -153,7 +168,7 @@ def _init_worker(spec: TrialSpec) -> None:
 
 
 def _run_in_worker(index: int) -> dict:
-    return _worker.run(index)
+    return _worker.run(index, _video_path(_video_dir, _video_count, index))
 
 
 def prepare_run_dir(out: Path, spec: TrialSpec, resume: bool) -> set[int]:
@@ -163,8 +178,10 @@ def prepare_run_dir(out: Path, spec: TrialSpec, resume: bool) -> set[int]:
 
 
 def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume: bool = False,
-               progress: bool = True) -> dict:
-    """Run trials 0..trials-1 (skipping those already in `out`), then write the summary."""
+               progress: bool = True, video: int = 0) -> dict:
+    """Run trials 0..trials-1 (skipping those already in `out`), then write the summary.
+    video: record the first `video` trials as MP4 under out/videos/."""
+    video_dir = out / "videos" if video > 0 else None
     done = prepare_run_dir(out, spec, resume)
     todo = [i for i in range(trials) if i not in done]
     rows_path = out / "attempts.jsonl"
@@ -178,14 +195,14 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
             runner = TrialRunner(spec)
             try:
                 for i in todo:
-                    results.append_row(rows_path, runner.run(i))
+                    results.append_row(rows_path, runner.run(i, _video_path(video_dir, video, i)))
                     if bar:
                         bar.update(1)
             finally:
                 runner.close()
         elif todo:
             ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker, initargs=(spec,)) as pool:
+            with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, video_dir, video)) as pool:
                 for row in pool.imap_unordered(_run_in_worker, todo):
                     results.append_row(rows_path, row)
                     if bar:

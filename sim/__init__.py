@@ -1,6 +1,11 @@
-"""Scenes, part catalog, cameras and rendering.  Importing it registers `binpick/Bin-v0`."""
+"""Scenes, part catalog, cameras and rendering.  Importing it registers one gymnasium id per scene."""
 
 import gymnasium
 
-if "binpick/Bin-v0" not in gymnasium.registry:
-    gymnasium.register(id="binpick/Bin-v0", entry_point="sim.gym_env:BinPickEnv")
+GYM_IDS = {"binpick/Bin-v0": "bin-v0", "binpick/BinDense-v0": "bin-dense-v0", "binpick/Conveyor-v0": "conveyor-v0",
+           "binpick/Bits-v0": "bits-v0", "binpick/Fixture-v0": "fixture-v0", "binpick/Household-v0": "household-v0"}
+"""Gymnasium id -> scene id."""
+
+for _gym_id, _scene in GYM_IDS.items():
+    if _gym_id not in gymnasium.registry:
+        gymnasium.register(id=_gym_id, entry_point="sim.gym_env:BinPickEnv", kwargs={"scene": _scene})

@@ -1,9 +1,10 @@
-"""Gymnasium environment `binpick/Bin-v0`: one step = one grasp attempt.
+"""Gymnasium environments `binpick/Bin-v0`, `binpick/Conveyor-v0`, ... (one per scene id, see
+GYM_IDS): one step = one grasp attempt.
 
 Observation: Dict(rgb (H, W, 3) uint8, depth (H, W) float32 metres, segmentation
-(H, W) int32 instance ids, -1 = no part).  Action: (u, v, angle, width_px) in the top
+(H, W) int32 instance ids, -1 = no part).  Action: (u, v, angle, width_px) in the scene
 camera's image.  Reward 1.0 when the attempt succeeds (part lifted >= 5 cm, held 1 s,
-dropped in the bin).  The episode terminates when the tray is empty and is truncated
+put where the workcell wants it; on a running belt the grasp is intercepted).  The episode terminates when the tray is empty and is truncated
 after `max_attempts`.  `info` holds the outcome and its reason.
 """
 
@@ -25,9 +26,9 @@ from sim.scene import Scene
 class BinPickEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, config: SceneConfig | None = None, max_attempts: int | None = None,
+    def __init__(self, scene: str = "bin-v0", config: SceneConfig | None = None, max_attempts: int | None = None,
                  render_mode: str | None = None, **overrides) -> None:
-        base = config or scene_config("bin-v0")
+        base = config or scene_config(scene)
         self.config = base.replace(**overrides) if overrides else base
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
@@ -74,7 +75,9 @@ class BinPickEnv(gym.Env):
         seg = self._frame.seg[int(round(a[1])), int(round(a[0]))]
         target = int(seg) if seg >= 0 else None
         try:
-            attempt = self.executor.execute(lift(candidate, self._frame), target)
+            attempt = self.executor.execute(lift(candidate, self._frame), target,
+                                            surface_velocity=self.scene.cell.surface_velocity(),
+                                            t_observed=self._frame.time)
             outcome, reason = attempt.outcome, attempt.reason
         except ValueError as e:
             outcome, reason = Outcome.MISSED, str(e)

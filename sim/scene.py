@@ -253,16 +253,19 @@ class Scene:
     def _start_qpos(self) -> np.ndarray:
         """Where the arm starts: the eye-in-hand observation pose above the pick area, the workcell's
         ready pose, or home."""
-        if self.config.camera_mount == "wrist":
-            c = self.cell.pick_centre
-            position = np.array([c[0], c[1] - WRIST_CAMERA_POS[1], OBSERVE_HEIGHT])
+        from controllers.ik import tool_down_pose
+
+        if self.config.camera_mount == "wrist":  # the camera, not the TCP, above the pick area
+            R_world_tool = tool_down_pose(np.zeros(3), 0.0)[:3, :3]
+            offset = R_world_tool @ np.array(WRIST_CAMERA_POS)
+            position = np.array([*(self.cell.pick_centre - offset[:2]), OBSERVE_HEIGHT])
         elif self.cell.ready_tcp is not None:
             position = np.array(self.cell.ready_tcp)
         else:
             return robot.HOME_QPOS.copy()
         key = tuple(np.round(position, 6))
         if key not in _START_POSES:
-            from controllers.ik import ArmIK, tool_down_pose
+            from controllers.ik import ArmIK
 
             res = ArmIK().solve(tool_down_pose(position, 0.0), robot.HOME_QPOS)
             if not res.converged:

@@ -1,0 +1,115 @@
+"""Every scene builds, steps 1 s without a MuJoCo warning, and runs a seeded oracle trial that succeeds."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import sim
+from experiments.trials import TrialRunner, TrialSpec
+from sim.catalog import part_type
+from sim.cells.nests import Nest
+from sim.config import SCENES, SceneConfig, SensorConfig, scene_config
+from sim.scene import Scene
+
+SMALL = {"width": 320, "height": 240}
+TIMING = {"detect_s", "wall_s"}
+
+
+def test_every_scene_has_a_gym_id():
+    assert sorted(sim.GYM_IDS.values()) == sorted(SCENES)
+
+
+@pytest.mark.parametrize("scene_id", sorted(SCENES))
+def test_scene_steps_one_second_without_warnings(scene_id):
+    scene = Scene(scene_config(scene_id))
+    scene.reset(5)
+    for _ in range(int(1.0 / scene.model.opt.timestep)):
+        mujoco.mj_step(scene.model, scene.data)
+    assert not [mujoco.mjtWarning(i).name for i, w in enumerate(scene.data.warning) if w.number]
+    assert np.all(np.isfinite(scene.data.qpos))
+    frame = scene.observe()
+    assert (frame.seg >= 0).any(), "the scene camera sees at least one part"
+    scene.close()
+
+
+@pytest.mark.parametrize("scene_id", sorted(SCENES))
+def test_seeded_oracle_trial_succeeds(scene_id):
+    runner = TrialRunner(TrialSpec(scene=scene_id, scene_config=scene_config(scene_id), proposer="oracle", seed=0))
+    row = runner.run(0)
+    runner.close()
+    assert row["success"], row
+
+
+def test_same_seed_same_outcome_on_a_running_belt():
+    spec = TrialSpec(scene="conveyor-v0", scene_config=scene_config("conveyor-v0"), proposer="oracle", seed=3)
+    rows = []
+    for _ in range(2):
+        runner = TrialRunner(spec)
+        rows.append({k: v for k, v in runner.run(1).items() if k not in TIMING})
+        runner.close()
+    assert rows[0] == rows[1]
+    assert rows[0]["outcome"] == "SUCCESS" and rows[0]["phase_s"]["TRANSPORT"] > 0
+
+
+def test_belt_carries_parts_at_belt_speed():
+    scene = Scene(scene_config("conveyor-v0").replace(belt_speed=0.15))
+    scene.reset(2)
+    part = scene.parts[0]
+    y0 = scene.part_point(part)[1]
+    for _ in range(250):
+        mujoco.mj_step(scene.model, scene.data)
+    assert (scene.part_point(part)[1] - y0) / 0.5 == pytest.approx(0.15, rel=0.05)
+    scene.close()
+
+
+def test_bits_skip_six_types_and_nest_the_other_six():
+    scene = Scene(scene_config("bits-v0"))
+    picks = {n for n in scene.config.part_types if scene.cell.wants(part_type(n).class_name)}
+    assert len(picks) == 6 and len(scene.cell.nests) == 6
+
+
+def test_nest_accepts_a_seated_part_and_refuses_an_offset_one():
+    pin = part_type("pin_4x20")
+    nest = Nest(pin, np.array([0.2, -0.4]), np.pi / 2, 0.02, 0.0005, 0.0005)
+    seated = nest.grasp_point_target()
+    axis = np.array([0.0, 1.0, 0.0])
+    assert nest.judge(seated, axis) is None
+    assert nest.judge(seated + [0.002, 0.0, 0.0], axis) is not None  # 2 mm sideways: on the wall
+    assert nest.judge(seated, np.array([np.sin(0.2), np.cos(0.2), 0.0])) is not None  # turned 11 degrees
+
+
+def test_sensor_model_makes_holes_and_noise_reproducibly():
+    cfg = SceneConfig(parts=6, **SMALL, sensor=SensorConfig(depth_noise=0.003, edge_dropout=0.5, rgb_noise=3.0))
+    frames = []
+    for _ in range(2):
+        scene = Scene(cfg)
+        scene.reset(4)
+        frames.append(scene.observe())
+        scene.close()
+    clean_scene = Scene(cfg.replace(sensor=SensorConfig()))
+    clean_scene.reset(4)
+    clean = clean_scene.observe()
+    clean_scene.close()
+    a, b = frames
+    assert np.array_equal(a.depth, b.depth) and np.array_equal(a.rgb, b.rgb)
+    holes = (a.depth == 0) & (clean.depth > 0)
+    assert holes.sum() > 50
+    ok = (a.depth > 0) & (clean.depth > 0)
+    assert 0.0003 < np.std(a.depth[ok] - clean.depth[ok]) < 0.003
+    assert np.array_equal(a.seg, clean.seg)  # the label stays exact
+
+
+@pytest.mark.parametrize("changes, needle", [
+    ({"belt_speed": 0.5}, "cannot intercept"),
+    ({"workcell": "tray", "belt_speed": 0.1}, "needs a conveyor"),
+    ({"part_types": ("bogus",)}, "unknown part type"),
+])
+def test_impossible_configs_are_refused(changes, needle):
+    with pytest.raises(ValueError, match=needle):
+        scene_config("conveyor-v0").replace(**changes)
+
+
+def test_too_many_parts_is_refused_before_running():
+    with pytest.raises(ValueError, match="do not fit"):
+        TrialSpec(scene="household-v0", scene_config=scene_config("household-v0").replace(parts=30),
+                  proposer="oracle")
