@@ -27,6 +27,11 @@ from sim import robot
 from sim.scene import Scene
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
+SUCTION_REACH_M = 0.012  # the needle takes hold of a surface it touches this close to its tip
+SUCTION_NODES = 4  # the bag's nodes nearest the tip that the suction holds
+SUCTION_CAPACITY_N = 40.0  # the needle gripper lets go beyond this net pull on the held bag, N
+SUCTION_PRESS_M = 0.004  # the needle presses this far past the detected surface
+SUCTION_NORMAL_APPROACH_M = 0.04  # the last stretch of the approach runs along the surface normal
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,6 +77,20 @@ class _Abort(Exception):
         self.outcome, self.reason = outcome, reason
 
 
+def _limit_tilt(T: np.ndarray, max_tilt: float) -> np.ndarray:
+    """The pose with its tool z axis tilted at most `max_tilt` rad from straight down (same azimuth)."""
+    z = T[:3, 2]
+    tilt = float(np.arccos(np.clip(-z[2], -1.0, 1.0)))
+    if tilt <= max_tilt:
+        return T
+    horizontal = z[:2] / max(np.linalg.norm(z[:2]), 1e-9)
+    z_new = np.array([*(np.sin(max_tilt) * horizontal), -np.cos(max_tilt)])
+    R = Rotation.align_vectors([z_new], [z])[0].as_matrix()  # smallest turn from z to z_new
+    out = T.copy()
+    out[:3, :3] = R @ T[:3, :3]
+    return out
+
+
 def _min_jerk(s: np.ndarray) -> np.ndarray:
     return 10 * s**3 - 15 * s**4 + 6 * s**5
 
@@ -106,6 +125,17 @@ class GraspExecutor:
             self.part_of_geom[list(p.geom_ids)] = p.index
         act = self.scene.arm_actuators
         self.lag_s = -m.actuator_biasprm[act, 2] / m.actuator_gainprm[act, 0]  # kv / kp per arm servo
+        self.suction_eqs: dict[int, list[int]] = {}  # deformable part -> its suction equalities (one per node)
+        self.tip_offset = 0.0
+        if self.scene.tool == "suction":
+            from sim.scene import SUCTION_SITE
+
+            tip = m.site(SUCTION_SITE).id
+            self.tip_offset = float(m.site_pos[tip][2] - m.site_pos[m.site(robot.TCP_SITE).id][2])
+            for p in self.scene.parts:
+                if p.deformable:
+                    self.suction_eqs[p.index] = [e for e in range(m.neq) if m.eq_type[e] == mujoco.mjtEq.mjEQ_CONNECT
+                                                 and m.eq_obj2id[e] in p.node_body_ids]
         self.pad_ids = [m.geom(n).id for n in robot.PAD_GEOMS]
         self.finger_qadr = [m.joint(j).qposadr[0] for j in robot.FINGER_JOINTS]
         self.tcp_site = m.site(robot.TCP_SITE).id
@@ -131,6 +161,7 @@ class GraspExecutor:
         if d.ncon == 0:
             return
         g = d.contact.geom[: d.ncon]
+        g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom: touching it is allowed
         for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
             hit = self.robot_geom[a] & self.env_geom[b] & ~(self.finger_geom[a] & self.floor_geom[b])
             if hit.any():
@@ -216,6 +247,8 @@ class GraspExecutor:
         left, right = set(), set()
         for c in d.contact[: d.ncon]:
             for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if a < 0 or b < 0:
+                    continue
                 inst = self.part_of_geom[b]
                 if inst >= 0:
                     if a in self.left_geoms:
@@ -224,11 +257,141 @@ class GraspExecutor:
                         right.add(int(inst))
         return left & right
 
+    def _risen(self, part) -> bool:
+        return self.scene.part_pose(part)[2, 3] >= self._z0[part.index] + 0.05
+
     def _lifted(self) -> list[int]:
-        d = self.scene.data
         pinched = self._pinched()
-        return [p.index for p in self.scene.parts
-                if d.xpos[p.body_id][2] >= self._z0[p.index] + 0.05 and p.index in pinched]
+        return [p.index for p in self.scene.parts if self._risen(p) and p.index in pinched]
+
+    # ---- suction (S2's needle gripper on soft bags) ------------------------------------------
+    def _tcp_for_tip(self, T_tip: np.ndarray) -> np.ndarray:
+        """TCP (fingertip) pose that puts the needle tip at T_tip (tool z along the needle)."""
+        T = T_tip.copy()
+        T[:3, 3] -= T_tip[:3, 2] * self.tip_offset
+        return T
+
+    def _tip(self) -> np.ndarray:
+        T = self.tcp_pose()
+        return T[:3, 3] + T[:3, 2] * self.tip_offset
+
+    def _suck(self) -> int:
+        """Hold the soft part whose surface touches the needle tip: connect its top nodes to the gripper."""
+        m, d = self.scene.model, self.scene.data
+        tip = self._tip()
+        needle = m.geom("needle").id
+        by_flex = {p.flex_id: p for p in self.scene.parts if p.deformable}
+        best, best_dist = None, SUCTION_REACH_M
+        for k in range(d.ncon):  # the flex the needle touches, nearest the tip first
+            geoms, flexes = d.contact.geom[k], d.contact.flex[k]
+            if needle in geoms and any(f in by_flex for f in flexes):
+                dist = float(np.linalg.norm(d.contact.pos[k] - tip))
+                if dist < best_dist + 0.02:
+                    best, best_dist = by_flex[int(max(flexes))], dist
+        if best is None:
+            raise _Abort(Outcome.MISSED, "the needle found no surface to hold")
+        g = m.body("gripper").id
+        R_g, p_g = d.xmat[g].reshape(3, 3), d.xpos[g]
+        eqs = sorted(self.suction_eqs[best.index], key=lambda e: -d.xpos[m.eq_obj2id[e]][2])  # the top face
+        for e in eqs[:SUCTION_NODES]:
+            m.eq_data[e, 0:3] = R_g.T @ (d.xpos[m.eq_obj2id[e]] - p_g)  # hold each node where it is now
+            m.eq_data[e, 3:6] = 0.0
+            d.eq_active[e] = 1
+        self._sucked = (best, eqs[:SUCTION_NODES])
+        # The needle now holds the bag through the suction: its contact would push back against the hold.
+        self._needle_collision = (int(m.geom_contype[needle]), int(m.geom_conaffinity[needle]))
+        m.geom_contype[needle] = m.geom_conaffinity[needle] = 0
+        return best.index
+
+    def _release(self) -> None:
+        for e in self.suction_eqs.get(self._sucked[0].index, []) if self._sucked else []:
+            self.scene.data.eq_active[e] = 0
+        self._sucked = None
+        m = self.scene.model
+        needle = m.geom("needle").id
+        m.geom_contype[needle], m.geom_conaffinity[needle] = self._needle_collision
+
+    def _suction_holds(self, phase: Phase) -> None:
+        d = self.scene.data
+        _, eqs = self._sucked
+        rows = (d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & np.isin(d.efc_id, eqs)
+        # Net pull on the needle (internal tension between the held nodes cancels out).
+        pull = float(np.linalg.norm(d.efc_force[rows].reshape(-1, 3).sum(axis=0))) if rows.any() else 0.0
+        if pull > SUCTION_CAPACITY_N:
+            self._release()
+            raise _Abort(Outcome.SLIP, f"suction let go during {phase.value} ({pull:.1f} N pull)")
+
+    def _execute_suction(self, grasp: GraspPose, target: int | None, place_class: str | None) -> Attempt:
+        cfg, cell, d = self.config, self.scene.cell, self.scene.data
+        phase = Phase.PREGRASP
+        attempt = Attempt(Outcome.SUCCESS, "", phase, target)
+        self._sucked = None
+        try:
+            T_tip = _limit_tilt(grasp.T_world_grasp, np.radians(cell.max_tool_tilt_deg))
+            self._check_reach(T_tip[:3, 3])
+            d.ctrl[self.scene.gripper_actuator] = robot.GRIPPER_CLOSED_CTRL  # fingers folded out of the way
+            # Straight down from above the point, then the last few centimetres along the surface normal.
+            T_pre = T_tip.copy()
+            T_pre[:3, 3] -= T_tip[:3, 2] * SUCTION_NORMAL_APPROACH_M
+            T_above = T_pre.copy()
+            T_above[2, 3] = max(T_pre[2, 3], cell.approach_clearance_z, T_tip[2, 3] + cfg.pregrasp_height)
+            self._move(phase, self._tcp_for_tip(T_above), cfg.speed)
+            phase = Phase.APPROACH
+            self._move(phase, self._tcp_for_tip(T_pre), cfg.approach_speed)
+            T_press = T_tip.copy()
+            T_press[:3, 3] += T_tip[:3, 2] * SUCTION_PRESS_M
+            self._move(phase, self._tcp_for_tip(T_press), cfg.approach_speed, require_reach=False)
+            phase = Phase.CLOSE
+            held_index = self._suck()
+            for _ in range(int(round(0.2 / cfg.control_dt))):
+                self._step(phase)
+            phase = Phase.LIFT
+            self._watch = lambda: self._suction_holds(Phase.LIFT)
+            yaw = float(np.arctan2(self.tcp_pose()[1, 0], self.tcp_pose()[0, 0]))
+            for waypoint in cell.extraction(self._tip()):
+                self._move(phase, self._tcp_for_tip(tool_down_pose(waypoint, yaw)), cfg.approach_speed * 2,
+                           require_reach=False)
+            lifted = [p.index for p in self.scene.parts if self._risen(p)]
+            attempt.lifted_instances = lifted
+            if held_index not in lifted:
+                raise _Abort(Outcome.SLIP, "the bag did not come up with the needle")
+            self._judge_lift([held_index] + [i for i in lifted if i != held_index and cell.extracted(
+                self.scene, self.scene.parts[i])], target)
+            held = self.scene.parts[held_index]
+            if not cell.extracted(self.scene, held):
+                low = float(self.scene.flex_vertices(held)[:, 2].min())
+                raise _Abort(Outcome.SLIP, f"the bag caught on the way out (lowest point {low * 1000:.0f} mm, "
+                                           f"needle tip {self._tip()[2] * 1000:.0f} mm)")
+            phase = Phase.HOLD
+            self._watch = lambda: self._suction_holds(Phase.HOLD)
+            for _ in range(int(round(cfg.hold_s / cfg.control_dt))):
+                self._step(phase)
+            phase = Phase.TRANSPORT
+            self._watch = lambda: self._suction_holds(Phase.TRANSPORT)
+            target_place = cell.place_target(self.scene, held, place_class or held.type.class_name)
+            high = max(cfg.transport_height, cell.transport_height)
+            T_over = tool_down_pose(np.array([*target_place.xy, high]), yaw)
+            self._move(phase, self._tcp_for_tip(T_over), cfg.speed, require_reach=False)
+            phase = Phase.PLACE
+            T_release = T_over.copy()
+            T_release[2, 3] = min(target_place.release_z, high)
+            self._move(phase, self._tcp_for_tip(T_release), cfg.approach_speed * 2, require_reach=False)
+            self._watch = None
+            self._release()
+            for _ in range(int(round(0.8 / cfg.control_dt))):
+                self._step(phase)
+            failure = cell.judge_place(self.scene, held)
+            if failure:
+                raise _Abort(Outcome.PLACE_FAIL, failure)
+            attempt.reason = "lifted out, held and placed"
+        except _Abort as abort:
+            attempt.outcome, attempt.reason = abort.outcome, abort.reason
+        if self._sucked is not None:
+            self._release()
+        self._watch = None
+        attempt.phase = phase
+        attempt.phase_s = dict(self._phase_time)
+        return attempt
 
     def execute(self, grasp: GraspPose, target_instance: int | None, surface_velocity=None,
                 t_observed: float | None = None, place_class: str | None = None) -> Attempt:
@@ -244,7 +407,9 @@ class GraspExecutor:
         self._watch = None
         self._q_cmd = None
         d = self.scene.data
-        self._z0 = {p.index: float(d.xpos[p.body_id][2]) for p in self.scene.parts}
+        self._z0 = {p.index: float(self.scene.part_pose(p)[2, 3]) for p in self.scene.parts}
+        if grasp.tool == "suction":
+            return self._execute_suction(grasp, target_instance, place_class)
         v = np.zeros(3) if surface_velocity is None else np.asarray(surface_velocity, dtype=float)
         moving = bool(np.linalg.norm(v) > 1e-6)
         t_obs = float(d.time if t_observed is None else t_observed)

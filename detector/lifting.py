@@ -13,6 +13,7 @@ import numpy as np
 
 from controllers.ik import tool_down_pose
 from detector.candidates import GraspCandidate, GraspPose
+from detector.classical.suction import suction_pose
 from detector.footprint import column_tops
 from sim.camera import Frame, backproject, horizontal_axis
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
@@ -36,8 +37,29 @@ class LiftConfig:
             raise ValueError("LiftConfig needs opening_margin >= 0, max_grasp_depth > 0 and positive pad_size")
 
 
-def lift(candidate: GraspCandidate, frame: Frame, config: LiftConfig = LiftConfig()) -> GraspPose:
+SUCTION_DISC_M = 0.02  # radius of the surface patch taken when a suction candidate has no mask, m
+
+
+def lift_suction(candidate: GraspCandidate, frame: Frame) -> GraspPose:
+    """S2's suction pose from the candidate's mask (or a 20 mm disc about its centre): the surface
+    point nearest the masked cloud's centroid, approached along its normal."""
+    mask = candidate.mask
+    if mask is None:
+        H, W = frame.shape
+        u0, v0 = int(round(candidate.u)), int(round(candidate.v))
+        z = frame.depth[min(max(v0, 0), H - 1), min(max(u0, 0), W - 1)]
+        r = SUCTION_DISC_M * frame.K[0, 0] / (z if np.isfinite(z) and z > 0 else 1.0)
+        vv, uu = np.mgrid[0:H, 0:W]
+        mask = (uu - candidate.u) ** 2 + (vv - candidate.v) ** 2 <= r * r
+    pose = suction_pose(mask, frame.depth, frame.K, frame.T_world_camera)
+    return GraspPose(T_world_grasp=pose.T_world_tool, width_m=0.0, tool="suction")
+
+
+def lift(candidate: GraspCandidate, frame: Frame, config: LiftConfig = LiftConfig(),
+         tool: str = "fingers") -> GraspPose:
     """GraspPose for a candidate; raises ValueError where the depth gives nothing to grasp."""
+    if tool == "suction":
+        return lift_suction(candidate, frame)
     u0, v0 = int(round(candidate.u)), int(round(candidate.v))
     patch = frame.depth[max(v0 - 1, 0):max(v0 + 2, 0), max(u0 - 1, 0):max(u0 + 2, 0)]
     valid = patch[np.isfinite(patch) & (patch > 0)]

@@ -80,12 +80,17 @@ class OracleProposer:
         for label in self._labels(frame):
             if label.box is None or label.visibility < MIN_VISIBILITY:
                 continue
-            angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
-            blocked, angle = min((self._blocked(label, a, frame), a) for a in angles)
+            suction = self.scene is not None and self.scene.tool == "suction"
+            if suction:  # a needle needs no room beside the part, only a way in
+                angle, blocked = label.angle, 0.0 if self.scene.cell.reachable(label.grasp_point_world) else 1.0
+            else:
+                angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
+                blocked, angle = min((self._blocked(label, a, frame), a) for a in angles)
             score = label.visibility - 2.0 * blocked + self.rng.uniform(0.0, TIE_BREAK)
             uv = label.center_uv + (self.rng.normal(0.0, self.noise_px, 2) if self.noise_px else 0.0)
             candidates.append(GraspCandidate(
                 u=float(uv[0]), v=float(uv[1]), angle=float(angle), width_px=label.width_px, score=float(score),
                 class_id=label.class_id, box=label.box, instance=label.instance,
+                mask=(frame.seg == label.instance) if suction else None,
             ))
         return sorted(candidates, key=lambda c: -c.score)

@@ -96,7 +96,7 @@ class TrialRunner:
                            reason=f"detected {seen_class}, which the task does not pick")
             else:
                 try:
-                    grasp = lift(best, frame)
+                    grasp = lift(best, frame, tool=scene.tool)
                 except ValueError as e:
                     row.update(outcome=Outcome.MISSED.value, reason=str(e), phase="PREGRASP")
                 else:

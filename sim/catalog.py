@@ -44,6 +44,8 @@ BITS = {
     "1s": (16.0, "slot", 3.0, 4.0), "2s": (16.0, "slot", 4.0, 4.0), "3s": (16.0, "slot", 5.5, 4.0),
     "7s": (16.0, "slot", 6.5, 4.0), "PH1s": (16.0, "ph", 4.0, 5.0), "PH2s": (16.0, "ph", 5.0, 6.0),
 }
+# Wash bags (mesh laundry bags holding a load): length, width, height (m), mass (kg).
+WASH_BAGS = {"S": (0.11, 0.08, 0.04, 0.18), "M": (0.13, 0.09, 0.045, 0.25)}
 RING_SEGMENTS = 12
 MM = 1e-3
 
@@ -234,6 +236,15 @@ def household_objects() -> tuple[PartType, ...]:
     )
 
 
+def wash_bag(size: str) -> PartType:
+    """S2's wash bag: a soft mesh-fabric bag of laundry (a flex), picked by suction."""
+    length, width, height, mass = WASH_BAGS[size]
+    return PartType(name=f"wash_bag_{size}", standard="laundry wash bag (typical)", class_name="wash_bag",
+                    primitives=(_box((-length / 2, -width / 2, -height / 2), (length / 2, width / 2, height / 2)),),
+                    rest="flat", jaw="across", grasp_point=(0.0, 0.0, 0.0), grasp_width=width,
+                    material="mesh_fabric", mass_kg=mass, tool="suction", deformable=True)
+
+
 def _build_catalog() -> dict[str, PartType]:
     types = [
         socket_head_screw("M3", 12), socket_head_screw("M4", 16), socket_head_screw("M5", 20),
@@ -247,6 +258,7 @@ def _build_catalog() -> dict[str, PartType]:
         *(connector(s) for s in CONNECTORS),
         *(screwdriver_bit(b) for b in BITS),
         *household_objects(),
+        *(wash_bag(s) for s in WASH_BAGS),
     ]
     for t in types:
         if t.class_name not in CLASS_NAMES:
@@ -258,7 +270,8 @@ CATALOG: dict[str, PartType] = _build_catalog()
 """Every part type by name."""
 
 S0_TYPES: tuple[str, ...] = tuple(n for n, t in CATALOG.items()
-                                  if not (t.class_name.startswith("bit_") or t.class_name in HOUSEHOLD_TYPES))
+                                  if not (t.class_name.startswith("bit_") or t.class_name in HOUSEHOLD_TYPES
+                                          or t.deformable))
 """The small industrial parts of S0 (screws to connectors)."""
 BIT_NAMES: tuple[str, ...] = tuple(f"bit_{b}" for b in BIT_TYPES)
 

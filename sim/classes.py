@@ -11,7 +11,7 @@ BIT_PICK: frozenset[str] = frozenset(BIT_TYPES[:6])  # S3: six picking targets, 
 HOUSEHOLD_TYPES: tuple[str, ...] = ("tissue_pack", "cup", "stick", "glue_tube", "cream_jar", "cola_can")
 CLASS_NAMES: tuple[str, ...] = (
     "screw", "washer", "pin", "spring_clip", "ring_terminal", "fork_terminal", "l_bracket", "gear_sleeve",
-    "connector", *(f"bit_{b}" for b in BIT_TYPES), *HOUSEHOLD_TYPES,
+    "connector", *(f"bit_{b}" for b in BIT_TYPES), *HOUSEHOLD_TYPES, "wash_bag",
 )
 
 

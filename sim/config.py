@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
 
-WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table")
+WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum")
 CAMERA_MOUNTS = ("fixed", "wrist")
 MAX_BELT_SPEED = 0.2  # m/s: faster parts leave the reach before the arm can meet them
 
@@ -122,9 +122,9 @@ class SceneConfig:
         unknown = [t for t in self.part_types if t not in CATALOG]
         if unknown:
             raise ValueError(f"unknown part type {unknown[0]!r}; valid: {', '.join(CATALOG)}")
-        suction = [t for t in self.part_types if CATALOG[t].tool != "fingers"]
-        if suction:
-            raise ValueError(f"part type {suction[0]!r} needs the suction tool; this scene has the gripper")
+        tools = {CATALOG[t].tool for t in self.part_types}
+        if len(tools) > 1:
+            raise ValueError(f"part_types mix tools ({', '.join(sorted(tools))}); one scene has one tool")
         if not 0 <= self.clutter <= 20:
             raise ValueError(f"clutter must be 0-20 occluders, got {self.clutter}")
         if not 0.0 <= self.belt_speed <= MAX_BELT_SPEED:
@@ -170,6 +170,8 @@ SCENES: dict[str, SceneConfig] = {
                                 part_types=("tissue_pack", "cup", "stick", "glue_tube", "cream_jar", "cola_can"),
                                 sensor=SensorConfig(depth_noise=0.002, edge_dropout=0.3, specular_dropout=0.3,
                                                     rgb_noise=2.0)),
+    "bags-v0": SceneConfig(workcell="drum", parts=9, pile=True, part_types=("wash_bag_S", "wash_bag_M"), fovy=40.0,
+                           camera_height=0.75, settle_s=3.0),
 }
 """Registered scene ids and their default configs."""
 

@@ -75,7 +75,7 @@ class BinPickEnv(gym.Env):
         seg = self._frame.seg[int(round(a[1])), int(round(a[0]))]
         target = int(seg) if seg >= 0 else None
         try:
-            attempt = self.executor.execute(lift(candidate, self._frame), target,
+            attempt = self.executor.execute(lift(candidate, self._frame, tool=self.scene.tool), target,
                                             surface_velocity=self.scene.cell.surface_velocity(),
                                             t_observed=self._frame.time)
             outcome, reason = attempt.outcome, attempt.reason

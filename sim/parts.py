@@ -129,6 +129,8 @@ class PartType:
     (a can, a cup); None = volume x density.  solid_volume: the real part's volume, m^3, where the
     primitives overlap (a washer's ring boxes); None = the primitives' volume.
     tool: "fingers" or "suction".  pick: a sorting scene picks this type (False = skip it).
+    deformable: a soft body (a MuJoCo flex with trilinear nodes) instead of a rigid body; its single
+    box primitive gives the rest size, and the grasp point is the centroid of its vertices.
     extra_visuals: primitives drawn but not collided (details that only the camera sees).
     draw_collision: draw the collision primitives too (False where extra_visuals replace them: a
     washer's round annulus instead of its ring of boxes).
@@ -149,6 +151,7 @@ class PartType:
     pick: bool = True
     extra_visuals: tuple[Primitive, ...] = ()
     draw_collision: bool = True
+    deformable: bool = False
 
     def __post_init__(self) -> None:
         if not self.primitives:
@@ -160,6 +163,8 @@ class PartType:
                 raise ValueError(f"part type {self.name!r}: {field} {value!r} is not one of {valid}")
         material(self.material)
         class_id(self.class_name)
+        if self.deformable and (len(self.primitives) != 1 or self.primitives[0].kind != "box"):
+            raise ValueError(f"part type {self.name!r}: a deformable part is given by one box primitive")
         if self.tool == "fingers" and not 0.0 < self.grasp_width <= 0.085:
             raise ValueError(f"part type {self.name!r}: grasp_width {self.grasp_width} m is outside the 0-85 mm stroke")
 

@@ -10,6 +10,7 @@ from sim.sensor import apply_sensor
 
 _FAR = 1e6
 _OBJ_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)
+_OBJ_FLEX = int(mujoco.mjtObj.mjOBJ_FLEX)
 SHINY_SPECULAR = 0.7  # parts of materials this specular lose depth pixels (sensor.specular_dropout)
 
 
@@ -31,8 +32,11 @@ class SceneRenderer:
         self.option.sitegroup[:] = 0
         self._mask_cache = None
         self.geom_instance = np.full(scene.model.ngeom, -1, dtype=np.int32)
+        self.flex_instance = np.full(max(scene.model.nflex, 1), -1, dtype=np.int32)
         for part in scene.parts:
             self.geom_instance[list(part.geom_ids)] = part.index
+            if part.deformable:
+                self.flex_instance[part.flex_id] = part.index
 
     def _update(self, camera: str) -> None:
         self.renderer.update_scene(self.scene.data, camera=camera, scene_option=self.option)
@@ -67,6 +71,8 @@ class SceneRenderer:
         is_geom = (objtype == _OBJ_GEOM) & (objid >= 0)
         seg = np.full(objid.shape, -1, dtype=np.int32)
         seg[is_geom] = self.geom_instance[objid[is_geom]]
+        is_flex = (objtype == _OBJ_FLEX) & (objid >= 0)
+        seg[is_flex] = self.flex_instance[objid[is_flex]]
         return seg
 
     def segmentation(self, camera: str) -> np.ndarray:
@@ -80,7 +86,14 @@ class SceneRenderer:
         K, T = self.intrinsics(camera), self.camera_pose(camera)
         boxes = {}
         for inst in instances:
-            geoms = list(self.scene.parts[inst].geom_ids)
+            part = self.scene.parts[inst]
+            if part.deformable:  # its vertices, each with a small margin
+                uv, z = project(self.scene.flex_vertices(part), K, T)
+                r = 0.01 * K[0, 0] / np.maximum(z, 1e-6) + 2.0
+                boxes[inst] = np.array([(uv[:, 0] - r).min(), (uv[:, 1] - r).min(), (uv[:, 0] + r).max(),
+                                        (uv[:, 1] + r).max()])
+                continue
+            geoms = list(part.geom_ids)
             uv, z = project(d.geom_xpos[geoms], K, T)
             r = m.geom_rbound[geoms] * K[0, 0] / np.maximum(z, 1e-6) + 2.0
             boxes[inst] = np.array([(uv[:, 0] - r).min(), (uv[:, 1] - r).min(), (uv[:, 0] + r).max(),
@@ -113,17 +126,27 @@ class SceneRenderer:
                           if scn.geoms[j].objtype == _OBJ_GEOM else -1
                           for j in range(scn.ngeom)])
         saved = [scn.geoms[j].pos.copy() for j in range(scn.ngeom)]
+        faces = scn.flexface.reshape(-1, 3)  # a flex is drawn from its face vertices, not a geom position
+        saved_faces = faces.copy()
+        flex_rows = {p.index: slice(3 * scn.flexfaceadr[p.flex_id], 3 * (scn.flexfaceadr[p.flex_id]
+                                                                          + scn.flexfaceused[p.flex_id]))
+                     for p in self.scene.parts if p.deformable}
         masks = {}
         try:
             for group in groups:
                 for j in range(scn.ngeom):
                     scn.geoms[j].pos[:] = saved[j] if owner[j] in group else (0.0, 0.0, _FAR)
+                faces[:] = saved_faces
+                for inst, rows in flex_rows.items():
+                    if inst not in group:
+                        faces[rows, 2] += _FAR
                 seg = self._segmentation()
                 for inst in group:
                     masks[inst] = seg == inst
         finally:
             for j in range(scn.ngeom):
                 scn.geoms[j].pos[:] = saved[j]
+            faces[:] = saved_faces
         self._mask_cache = (key, masks)
         return masks
 

@@ -23,18 +23,30 @@ VIEW_CAMERA = "view"
 WRIST_CAMERA = "wrist"
 PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
 WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the palm, looking down the tool axis
+SUCTION_TIP_Z = 0.245  # m in the gripper body frame: the needle's tip, 115 mm beyond the fingertips
+SUCTION_SITE = "suction_tip"
+FLEX_NODE_SUFFIXES = tuple(f"{a}_{b}_{c}" for a in (0, 1) for b in (0, 1) for c in (0, 1))
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
 _START_POSES: dict[tuple, np.ndarray] = {}  # start joint angles by TCP position (IK solved once)
 
 
 @dataclass(frozen=True)
 class PartInstance:
-    """One part in the scene.  index: instance id used in segmentation (0-based)."""
+    """One part in the scene.  index: instance id used in segmentation (0-based).
+
+    A rigid part is one body (body_id) with its geoms; a deformable part is a flex (flex_id) whose
+    trilinear nodes are bodies (node_body_ids, body_id = the first) and which has no geoms."""
 
     index: int
     type: PartType
     body_id: int
     geom_ids: tuple[int, ...]
+    flex_id: int = -1
+    node_body_ids: tuple[int, ...] = ()
+
+    @property
+    def deformable(self) -> bool:
+        return self.flex_id >= 0
 
 
 def _quat_mul(a, b) -> np.ndarray:
@@ -88,6 +100,45 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Ge
                         rgba=[0.45, 0.42, 0.38, 1])
     table.contype, table.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
     wb.add_camera(name=VIEW_CAMERA, pos=[1.25, -0.9, 0.85], xyaxes=[0.6, 0.8, 0, -0.35, 0.26, 0.9], fovy=45)
+
+
+def _add_suction_needle(spec: mujoco.MjSpec) -> None:
+    """S2's needle gripper: a thin suction needle from the palm past the (open) fingers."""
+    gripper = spec.body("gripper")
+    g = gripper.add_geom(name="needle", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0.05, 0, 0, SUCTION_TIP_Z],
+                         size=[0.005, 0, 0], rgba=[0.8, 0.8, 0.82, 1], density=0.0, group=2)
+    g.contype, g.conaffinity = 2, 1
+    gripper.add_site(name=SUCTION_SITE, pos=[0, 0, SUCTION_TIP_Z], size=[0.003, 0, 0], group=4)
+
+
+def _bag_xml(index: int, pt: PartType, rgba: np.ndarray, centre: np.ndarray, yaw: float) -> tuple[str, str]:
+    """MJCF of a soft bag: a box flex with trilinear nodes (24 DOF) kept in shape by a strain equality,
+    and one inactive suction `connect` per node, switched on by the executor.  Returns (worldbody
+    element, equality elements).  (MjSpec has no flexcomp; attaching a parsed flexcomp flattens its
+    grid in MuJoCo 4.0.1, so the scene is compiled from XML where it holds bags.)"""
+    half = np.array(pt.primitives[0].size)
+    q = _yaw_quat(yaw)
+    name = f"part{index}_b"
+    body = f"""
+    <flexcomp name="{name}" type="grid" count="3 3 2" spacing="{half[0]} {half[1]} {2 * half[2]}" radius="0.003"
+              pos="{centre[0]} {centre[1]} {centre[2]}" quat="{q[0]} {q[1]} {q[2]} {q[3]}" mass="{pt.mass}" dim="3"
+              dof="trilinear" rgba="{' '.join(f'{c:.3f}' for c in rgba)}">
+      <contact condim="3" solref="0.004 1" selfcollide="none" contype="{ENV_CONTYPE}" conaffinity="{ENV_CONAFFINITY}"
+               friction="0.9"/>
+      <edge equality="strain" solref="0.01 1"/>
+    </flexcomp>"""
+    eqs = "".join(f'\n    <connect name="{name}_suction_{sfx}" body1="gripper" body2="{name}_{sfx}" anchor="0 0 0" '
+                  f'active="false" solref="0.01 1"/>' for sfx in FLEX_NODE_SUFFIXES)
+    return body, eqs
+
+
+def _compile_with_bags(spec: mujoco.MjSpec, bags: list[tuple[str, str]]) -> mujoco.MjModel:
+    xml = spec.to_xml()
+    i = xml.rindex("</worldbody>")
+    xml = xml[:i] + "".join(b for b, _ in bags) + "\n  " + xml[i:]
+    i = xml.rindex("</mujoco>")
+    xml = xml[:i] + "  <equality>" + "".join(e for _, e in bags) + "\n  </equality>\n" + xml[i:]
+    return mujoco.MjSpec.from_string(xml).compile()
 
 
 def _add_wrist_camera(spec: mujoco.MjSpec, fovy: float) -> None:
@@ -157,6 +208,7 @@ class Scene:
         self.config = config
         self.cell = make_workcell(config)
         self.camera = WRIST_CAMERA if config.camera_mount == "wrist" else TOP_CAMERA
+        self.tool = part_type(config.part_types[0]).tool  # one tool per scene (the config checks it)
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
         self.parts: list[PartInstance] = []
@@ -166,8 +218,19 @@ class Scene:
         self._renderer = None
 
     # ---- building -------------------------------------------------------------------
-    def sample_layout(self, rng: np.random.Generator) -> list[tuple[PartType, np.ndarray, float, float]]:
-        """(type, footprint centre xy, yaw, bottom z) of every part, drawn from rng."""
+    def sample_layout(self, rng: np.random.Generator, tries: int = 20) -> list[tuple[PartType, np.ndarray, float,
+                                                                                   float]]:
+        """(type, footprint centre xy, yaw, bottom z) of every part, drawn from rng; an unlucky draw of
+        large types is drawn again (up to `tries` times) before the parts are said not to fit."""
+        for attempt in range(tries):
+            try:
+                return self._draw_layout(rng)
+            except ValueError:
+                if attempt == tries - 1:
+                    raise
+        raise AssertionError("unreachable")
+
+    def _draw_layout(self, rng: np.random.Generator) -> list[tuple[PartType, np.ndarray, float, float]]:
         cfg, cell = self.config, self.cell
         types = [part_type(cfg.part_types[i]) for i in rng.integers(0, len(cfg.part_types), size=cfg.parts)]
         half = cell.pick_half * (0.7 if cfg.pile else 1.0)
@@ -206,6 +269,8 @@ class Scene:
         self.cell.build(spec)
         if cfg.camera_mount == "wrist":
             _add_wrist_camera(spec, cfg.fovy)
+        if self.tool == "suction":
+            _add_suction_needle(spec)
         jit = cfg.randomize
         cam_pos = np.array([*self.cell.pick_centre, self.cell.floor_z + cfg.camera_height])
         angles = np.zeros(3)
@@ -213,14 +278,19 @@ class Scene:
             cam_pos += rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
             angles = rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
         self.cell.add_top_camera(spec, cam_pos, yaw_jitter=angles[2], tilt=(angles[0], angles[1]))
-        for i, (pt, _, _, _) in enumerate(layout):
+        bags: list[tuple[str, str]] = []
+        for i, (pt, xy, yaw, bottom) in enumerate(layout):
             look = pt.look
             spread = look.colour_jitter * (2.0 if jit.colours else 1.0)
             tint = rng.uniform(-spread, spread, 3) if jit.colours else np.full(3, rng.uniform(-spread, spread))
-            _add_part(spec, i, pt, np.clip(np.array(look.rgba) + [*tint, 0.0], 0.0, 1.0))
+            rgba = np.clip(np.array(look.rgba) + [*tint, 0.0], 0.0, 1.0)
+            if pt.deformable:
+                bags.append(_bag_xml(i, pt, rgba, np.array([xy[0], xy[1], bottom + pt.height / 2]), yaw))
+            else:
+                _add_part(spec, i, pt, rgba)
         clutter = [_add_clutter(spec, i, rng) for i in range(cfg.clutter)]
         self.close()
-        self.model = spec.compile()
+        self.model = _compile_with_bags(spec, bags) if bags else spec.compile()
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         self.parts = []
@@ -228,6 +298,12 @@ class Scene:
         for i, (pt, xy, yaw, bottom) in enumerate(layout):
             if not cfg.pile:
                 bottom += float(rng.uniform(0.002, 0.01))  # drop height
+            if pt.deformable:
+                flex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, f"part{i}_b")
+                nodes = tuple(int(b) for b in m.flex_nodebodyid[m.flex_nodeadr[flex]:
+                                                                 m.flex_nodeadr[flex] + m.flex_nodenum[flex]])
+                self.parts.append(PartInstance(i, pt, nodes[0], (), flex, nodes))
+                continue
             body = m.body(f"part{i}")
             geoms = tuple(range(body.geomadr[0], body.geomadr[0] + body.geomnum[0]))
             self.parts.append(PartInstance(i, pt, body.id, geoms))
@@ -292,14 +368,17 @@ class Scene:
 
         Returns the settling time, seconds."""
         m, d = self.model, self.data
-        bodies = [p.body_id for p in self.parts] + self.clutter_body_ids
-        dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 6) for b in bodies])
-        lin, ang = dofs[:, :3], dofs[:, 3:]
+        bodies = [p.body_id for p in self.parts if not p.deformable] + self.clutter_body_ids
+        dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 6) for b in bodies], dtype=int).reshape(-1, 6)
+        nodes = [b for p in self.parts for b in p.node_body_ids]
+        node_dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 3) for b in nodes], dtype=int).reshape(-1, 3)
+        lin, ang = np.concatenate([dofs[:, :3], node_dofs]).reshape(-1, 3), dofs[:, 3:]
         v_surface = self.cell.surface_velocity()
         t0, still = d.time, 0
         while d.time - t0 < self.config.settle_s:
             mujoco.mj_step(m, d)
-            moving = np.abs(d.qvel[lin] - v_surface).max() > lin_tol or np.abs(d.qvel[ang]).max() > ang_tol
+            moving = np.abs(d.qvel[lin] - v_surface).max() > lin_tol or \
+                (ang.size and np.abs(d.qvel[ang]).max() > ang_tol)
             still = 0 if moving else still + 1
             if still >= still_steps:
                 break
@@ -311,9 +390,18 @@ class Scene:
         self.settle()
 
     # ---- state ---------------------------------------------------------------------
+    def flex_vertices(self, part: PartInstance) -> np.ndarray:
+        """(V, 3) world positions of a deformable part's vertices."""
+        m = self.model
+        a = m.flex_vertadr[part.flex_id]
+        return self.data.flexvert_xpos[a:a + m.flex_vertnum[part.flex_id]].copy()
+
     def part_pose(self, part: PartInstance) -> np.ndarray:
-        """T_world_part (4, 4) of a part."""
+        """T_world_part (4, 4) of a part (a deformable part: at its vertex centroid, axes of the world)."""
         T = np.eye(4)
+        if part.deformable:
+            T[:3, 3] = self.flex_vertices(part).mean(axis=0)
+            return T
         T[:3, :3] = self.data.xmat[part.body_id].reshape(3, 3)
         T[:3, 3] = self.data.xpos[part.body_id]
         return T

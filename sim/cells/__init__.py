@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from sim.cells.base import PlaceTarget, Workcell
 from sim.cells.conveyor import BitsConveyor, SortingConveyor
+from sim.cells.drum import DrumCell
 from sim.cells.fixture import FixtureCell
 from sim.cells.table import HouseholdTable
 from sim.cells.tray import TrayCell
 
 WORKCELLS: dict[str, type[Workcell]] = {
     "tray": TrayCell, "conveyor": SortingConveyor, "bits": BitsConveyor, "fixture": FixtureCell,
-    "table": HouseholdTable,
+    "table": HouseholdTable, "drum": DrumCell,
 }
 
 __all__ = ["WORKCELLS", "PlaceTarget", "Workcell", "make_workcell"]

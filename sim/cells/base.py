@@ -93,6 +93,22 @@ class Workcell:
         spec.worldbody.add_camera(name=TOP_CAMERA, pos=list(pos), quat=q.tolist(), fovy=self.config.fovy)
 
     # ---- behaviour ----------------------------------------------------------------
+    def reachable(self, point) -> bool:
+        """Whether a tool can get at a part at this world point (the drum's lid hides some)."""
+        return True
+
+    def extraction(self, tip_world: np.ndarray) -> list[np.ndarray]:
+        """Tool-tip waypoints (world, m) that take a part up and out after it is grasped."""
+        return [tip_world + [0.0, 0.0, 0.12]]
+
+    approach_clearance_z = 0.0  # m: the approach starts with the tool tip at least this high
+    transport_height = 0.0  # m: the least tool height while carrying a part (the executor's own if higher)
+    max_tool_tilt_deg = 90.0  # largest tilt of a suction approach from the vertical
+
+    def extracted(self, scene, part) -> bool:
+        """Whether a lifted part is out of whatever holds it (the drum)."""
+        return True
+
     def surface_velocity(self) -> np.ndarray:
         """(3,) velocity of the surface the parts ride on, m/s (a running belt)."""
         return np.zeros(3)

@@ -38,7 +38,7 @@ class _Belt(Workcell):
     def __init__(self, config) -> None:
         super().__init__(config)
         self.pick_centre = np.array([BELT_X, -0.13])
-        self.pick_half = np.array([0.035, 0.07])
+        self.pick_half = np.array([0.045, 0.09])
 
     def build_belt(self, spec) -> None:
         body = spec.worldbody.add_body(name="conveyor", pos=[BELT_X, sum(BELT_Y) / 2, 0.0])
