@@ -17,8 +17,8 @@ import numpy as np
 
 from controllers.ik import ArmIK, tool_down_pose
 from experiments.results import write_json_atomic, write_text_atomic
-from experiments.trials import TrialSpec, run_trials
-from sim.config import scene_config
+from experiments.trials import TrialRunner, TrialSpec, run_trials
+from sim.config import SCENES, scene_config
 from sim.robot import HOME_QPOS
 from sim.scene import TOP_CAMERA, Scene
 
@@ -95,7 +95,26 @@ def bench_trials(trials: int) -> dict:
     return out
 
 
-def run_bench(out: Path, trials: int = 10) -> dict:
+def bench_scenes(trials: int, scene_ids=None) -> dict:
+    """Per scene: physics real-time factor on one core (settled scene, arm holding still) and seconds
+    per oracle trial (one worker)."""
+    out = {}
+    for scene_id in scene_ids or SCENES:
+        scene = Scene(scene_config(scene_id))
+        scene.reset(0)
+        out[f"{scene_id}.physics_realtime_factor"] = bench_physics(scene, steps=1000)["physics_realtime_factor"]
+        scene.close()
+        runner = TrialRunner(TrialSpec(scene=scene_id, scene_config=scene_config(scene_id), proposer="oracle",
+                                       seed=12345))
+        t = time.perf_counter()
+        rows = [runner.run(i) for i in range(trials)]
+        out[f"{scene_id}.seconds_per_trial"] = (time.perf_counter() - t) / trials
+        out[f"{scene_id}.oracle_success"] = float(np.mean([r["success"] for r in rows]))
+        runner.close()
+    return out
+
+
+def run_bench(out: Path, trials: int = 10, scene_trials: int = 3) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     scene = Scene(scene_config("bin-v0"))
     scene.reset(0)
@@ -108,6 +127,7 @@ def run_bench(out: Path, trials: int = 10) -> dict:
     scene.close()
     report.update(bench_ik())
     report.update(bench_trials(trials))
+    report.update(bench_scenes(scene_trials))
     lines = ["# binpick bench", "", f"machine: {json.dumps(report['machine'])}", "", "| figure | value |", "|---|---|"]
     lines += [f"| {k} | {v:.3f} |" for k, v in report.items() if k != "machine"]
     report["markdown"] = "\n".join(lines) + "\n"

@@ -121,7 +121,8 @@ def _build_parser() -> argparse.ArgumentParser:
     gl.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene ids (default: all)")
     b = sub.add_parser("bench", help="measure physics, rendering, IK and trial speed; write JSON + Markdown")
     b.add_argument("--out", type=Path, default=Path("bench"), help="report folder")
-    b.add_argument("--trials", type=int, default=10, help="trials per worker setting")
+    b.add_argument("--trials", type=int, default=10, help="bin-v0 trials per worker setting")
+    b.add_argument("--scene-trials", type=int, default=3, help="oracle trials per scene for seconds per trial")
     return p
 
 
@@ -286,7 +287,9 @@ def _cmd_bench(args) -> int:
 
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
-    report = run_bench(args.out, trials=args.trials)
+    if args.scene_trials < 1:
+        raise ValueError(f"--scene-trials must be >= 1, got {args.scene_trials}")
+    report = run_bench(args.out, trials=args.trials, scene_trials=args.scene_trials)
     print(report["markdown"])
     return 0
 

@@ -4,7 +4,8 @@ GYM_IDS): one step = one grasp attempt.
 Observation: Dict(rgb (H, W, 3) uint8, depth (H, W) float32 metres, segmentation
 (H, W) int32 instance ids, -1 = no part).  Action: (u, v, angle, width_px) in the scene
 camera's image.  Reward 1.0 when the attempt succeeds (part lifted >= 5 cm, held 1 s,
-put where the workcell wants it; on a running belt the grasp is intercepted).  The episode terminates when the tray is empty and is truncated
+put where the workcell wants it; on a running belt the grasp is intercepted).  The
+episode terminates when the pick area is empty and is truncated
 after `max_attempts`.  `info` holds the outcome and its reason.
 """
 

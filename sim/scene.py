@@ -22,6 +22,7 @@ from sim.parts import PartType
 VIEW_CAMERA = "view"
 WRIST_CAMERA = "wrist"
 PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
+PLACEMENT_TRIES = 2000  # rejection-sampling draws per part
 WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the palm, looking down the tool axis
 SUCTION_TIP_Z = 0.245  # m in the gripper body frame: the needle's tip, 115 mm beyond the fingertips
 SUCTION_SITE = "suction_tip"
@@ -218,10 +219,16 @@ class Scene:
         self._renderer = None
 
     # ---- building -------------------------------------------------------------------
-    def sample_layout(self, rng: np.random.Generator, tries: int = 20) -> list[tuple[PartType, np.ndarray, float,
+    def sample_layout(self, rng: np.random.Generator, tries: int = 8) -> list[tuple[PartType, np.ndarray, float,
                                                                                    float]]:
         """(type, footprint centre xy, yaw, bottom z) of every part, drawn from rng; an unlucky draw of
         large types is drawn again (up to `tries` times) before the parts are said not to fit."""
+        cfg, cell = self.config, self.cell
+        smallest = min(part_type(n).footprint_radius + PART_GAP / 2 for n in cfg.part_types)
+        if not cfg.pile and cfg.parts * np.pi * smallest**2 > 4 * cell.pick_half.prod():
+            raise ValueError(f"{cfg.parts} parts cannot fit in the {cfg.workcell} pick area "
+                             f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m) even if all were the "
+                             "smallest type; use fewer parts or a larger tray_size")
         for attempt in range(tries):
             try:
                 return self._draw_layout(rng)
@@ -241,7 +248,7 @@ class Scene:
             if np.any(lo > hi):
                 raise ValueError(f"part type {pt.name} ({2 * r * 1000:.0f} mm across) does not fit the "
                                  f"{cfg.workcell} pick area; use a larger tray_size")
-            for _ in range(2000):
+            for _ in range(PLACEMENT_TRIES):
                 xy = rng.uniform(lo, hi)
                 near = [(o, q, z) for o, q, _, z in placed if np.linalg.norm(xy - q) < r + o.footprint_radius]
                 if cfg.pile:
@@ -371,7 +378,8 @@ class Scene:
         bodies = [p.body_id for p in self.parts if not p.deformable] + self.clutter_body_ids
         dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 6) for b in bodies], dtype=int).reshape(-1, 6)
         nodes = [b for p in self.parts for b in p.node_body_ids]
-        node_dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 3) for b in nodes], dtype=int).reshape(-1, 3)
+        node_dofs = np.array([np.arange(m.body_dofadr[b], m.body_dofadr[b] + 3) for b in nodes],
+                             dtype=int).reshape(-1, 3)
         lin, ang = np.concatenate([dofs[:, :3], node_dofs]).reshape(-1, 3), dofs[:, 3:]
         v_surface = self.cell.surface_velocity()
         t0, still = d.time, 0
