@@ -20,6 +20,7 @@ class Outcome(enum.Enum):
     TIMEOUT = "TIMEOUT"  # a phase did not finish in time
     PLACE_FAIL = "PLACE_FAIL"  # released, but not where the task wants it (bin, class bin, nest)
     SIM_INVALID = "SIM_INVALID"  # the simulation became unstable or warned
+    CALIBRATION = "CALIBRATION"  # failed, and the estimated camera pose moved the grasp by more than 1.5 mm
 
     @property
     def is_success(self) -> bool:

@@ -1,4 +1,5 @@
-"""Command line: `binpick trials | datagen | eval | stats | measure | train | report | render | gallery | bench`.
+"""Command line: `binpick trials | datagen | eval | stats | measure | train | report | render | gallery |
+calibrate | bench`.
 
 Bad input ends with one line on stderr naming the problem and the valid choices, and
 exit code 2; results already written are never touched by a refused run.
@@ -115,6 +116,11 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="scene seed")
     r.add_argument("--out", type=Path, default=Path("docs"), help="folder for the PNGs")
     r.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help="scene option")
+    c = sub.add_parser("calibrate", help="calibrate a scene's camera (checkerboard + hand-eye) and print the residual")
+    c.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
+    c.add_argument("--seed", type=int, default=0, help="scene seed")
+    c.add_argument("--views", type=int, default=20, help="board views")
+    c.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help="scene option")
     gl = sub.add_parser("gallery", help="write one PNG: RGB, depth and a view of every scene")
     gl.add_argument("--out", type=Path, default=Path("docs/gallery.png"), help="PNG to write")
     gl.add_argument("--seed", type=int, default=1, help="scene seed")
@@ -238,6 +244,21 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_calibrate(args) -> int:
+    from controllers.calibration import MIN_VIEWS, calibrate
+    from sim.scene import Scene
+
+    if args.views < MIN_VIEWS:
+        raise ValueError(f"--views must be >= {MIN_VIEWS}, got {args.views}")
+    scene = Scene(_scene_config(args))
+    result = calibrate(scene, args.seed, views=args.views)
+    scene.close()
+    print(f"{args.scene} {scene.camera} camera, seed {args.seed}: {result.views} views, reprojection "
+          f"{result.reprojection_px:.3f} px, pose error {result.position_error_mm:.2f} mm / "
+          f"{result.rotation_error_deg:.3f} deg, fx {result.K[0, 0]:.1f} px")
+    return 0
+
+
 def _cmd_gallery(args) -> int:
     from experiments.pictures import scene_gallery, write_png
     from sim.config import scene_config
@@ -303,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         commands = {"trials": _cmd_trials, "datagen": _cmd_datagen, "eval": _cmd_eval, "stats": _cmd_stats,
                     "measure": _cmd_measure, "train": _cmd_train, "report": _cmd_report,
-                    "render": _cmd_render, "gallery": _cmd_gallery, "bench": _cmd_bench}
+                    "render": _cmd_render, "gallery": _cmd_gallery, "calibrate": _cmd_calibrate, "bench": _cmd_bench}
         return commands[args.command](args)
     except TypeError as e:  # unknown keyword of a proposer
         print(f"binpick: error: {e}", file=sys.stderr)

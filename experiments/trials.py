@@ -8,6 +8,7 @@ killed run loses at most the trials in flight and `resume` carries on.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import os
 import time
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.calibration import calibrate
 from controllers.executor import GraspExecutor
 from controllers.ik import ArmIK
 from controllers.outcome import Outcome
@@ -67,14 +69,19 @@ class TrialRunner:
         t0 = time.perf_counter()
         seed = self.spec.trial_seed(index)
         scene = self.scene
+        calibration = calibrate(scene, seed) if scene.config.camera_pose == "estimated" else None
         scene.reset(seed)
         self.proposer.reset(scene)
-        frame = scene.observe()
+        frame = scene.observe()  # the true camera: ground truth is judged with it
+        seen = frame if calibration is None else dataclasses.replace(frame, K=calibration.K,
+                                                                     T_world_camera=calibration.T_world_camera)
         t_detect = time.perf_counter()
-        candidates = self.proposer.propose(frame)
+        candidates = self.proposer.propose(seen)
         detect_s = time.perf_counter() - t_detect
         row = {"trial": index, "seed": seed, "scene": self.spec.scene, "proposer": self.spec.proposer,
                "n_candidates": len(candidates), "detect_s": detect_s}
+        if calibration is not None:
+            row["calibration"] = calibration.to_dict()
         labels = ground_truth(scene, frame, scene.camera)
         if not candidates:
             wanted = [lab for lab in labels if lab.box is not None and scene.cell.wants(lab.class_name)]
@@ -96,7 +103,7 @@ class TrialRunner:
                            reason=f"detected {seen_class}, which the task does not pick")
             else:
                 try:
-                    grasp = lift(best, frame, tool=scene.tool)
+                    grasp = lift(best, seen, tool=scene.tool)
                 except ValueError as e:
                     row.update(outcome=Outcome.MISSED.value, reason=str(e), phase="PREGRASP")
                 else:
@@ -113,6 +120,11 @@ class TrialRunner:
                     if outcome is Outcome.MISSED and label and err_mm is not None and err_mm > 500 * label.width_m:
                         outcome = Outcome.CENTER_OFFSET
                         reason = f"proposed centre {err_mm:.1f} mm off the part ({reason})"
+                    if calibration is not None and not outcome.is_success:
+                        shift = self._calibration_shift(best, frame, grasp, scene.tool)
+                        if shift is not None and shift > CALIBRATION_SHIFT_M:
+                            outcome = Outcome.CALIBRATION
+                            reason = f"the estimated camera pose moved the grasp {1000 * shift:.1f} mm ({reason})"
                     row.update(attempt.to_dict(), outcome=outcome.value, reason=reason)
             row.update(
                 success=Outcome(row["outcome"]).is_success,
@@ -131,6 +143,15 @@ class TrialRunner:
         return row
 
     @staticmethod
+    def _calibration_shift(candidate, true_frame, grasp, tool: str) -> float | None:
+        """How far the grasp lifted with the estimated camera lies from the one the true camera gives, m."""
+        try:
+            true_grasp = lift(candidate, true_frame, tool=tool)
+        except ValueError:
+            return None
+        return float(np.linalg.norm(true_grasp.T_world_grasp[:3, 3] - grasp.T_world_grasp[:3, 3]))
+
+    @staticmethod
     def _intended_part(candidate, frame, labels) -> int | None:
         """The part the candidate points at: the instance under its centre, else the nearest centre."""
         if candidate.instance is not None:
@@ -147,6 +168,8 @@ class TrialRunner:
     def close(self) -> None:
         self.scene.close()
 
+
+CALIBRATION_SHIFT_M = 0.0015  # a failed grasp moved this far by the camera estimate is a CALIBRATION failure
 
 _worker: TrialRunner | None = None
 _video_dir: Path | None = None

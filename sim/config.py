@@ -13,6 +13,7 @@ from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
 
 WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum")
 CAMERA_MOUNTS = ("fixed", "wrist")
+CAMERA_POSES = ("true", "estimated")
 MAX_BELT_SPEED = 0.2  # m/s: faster parts leave the reach before the arm can meet them
 
 
@@ -85,7 +86,9 @@ class SceneConfig:
     names drawn from, uniformly.  pile: drop the parts onto each other (a dense pile) instead of
     apart.  clutter: occluders (paper labels, cable pieces) dropped on top.  belt_speed: conveyor
     speed, m/s.  camera_mount: "fixed" (eye-to-hand, above the parts) or "wrist" (eye-in-hand, the
-    arm starts at an observation pose).  light: key-light intensity, 1.0 = nominal.  width,
+    arm starts at an observation pose).  camera_pose: what the perception is told: the "true" camera
+pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibration each trial
+(controllers/calibration.py).  light: key-light intensity, 1.0 = nominal.  width,
     height: image size, px.  fovy: vertical field of view, degrees.  camera_height: fixed camera
     above the parts' surface, m.  quality: shadows and 4x multisampling (slower).  timestep:
     physics step, s.  settle_s: longest settling time, s.  tray_size: inner size of the tray (or
@@ -100,6 +103,7 @@ class SceneConfig:
     clutter: int = 0
     belt_speed: float = 0.0
     camera_mount: str = "fixed"
+    camera_pose: str = "true"
     light: float = 1.0
     width: int = 640
     height: int = 480
@@ -132,6 +136,8 @@ class SceneConfig:
                              f"got {self.belt_speed}")
         if self.belt_speed and self.workcell not in ("conveyor", "bits"):
             raise ValueError(f"belt_speed needs a conveyor workcell (conveyor or bits), not {self.workcell!r}")
+        if self.camera_pose not in CAMERA_POSES:
+            raise ValueError(f"camera_pose must be one of {CAMERA_POSES}, got {self.camera_pose!r}")
         if self.camera_mount not in CAMERA_MOUNTS:
             raise ValueError(f"camera_mount must be one of {CAMERA_MOUNTS}, got {self.camera_mount!r}")
         if not 0.0 <= self.light <= 4.0:

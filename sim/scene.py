@@ -264,8 +264,12 @@ class Scene:
                                  "or a larger tray_size")
         return placed
 
-    def build(self, seed: int) -> None:
-        """Compile the scene of this seed (parts at their drop poses, not yet settled)."""
+    def build(self, seed: int, calibration_board: str | None = None) -> None:
+        """Compile the scene of this seed (parts at their drop poses, not yet settled).
+
+        calibration_board: also add a checkerboard ("gripper": held beside the gripper, facing away from
+        the tool, for eye-to-hand calibration; "table": lying in the pick area, for eye-in-hand).  It only
+        adds drawn geoms, so the scene of the seed is otherwise the same."""
         rng = np.random.default_rng(seed)
         self.sensor_rng = np.random.default_rng([seed, 11])
         cfg = self.config
@@ -296,6 +300,10 @@ class Scene:
             else:
                 _add_part(spec, i, pt, rgba)
         clutter = [_add_clutter(spec, i, rng) for i in range(cfg.clutter)]
+        if calibration_board is not None:
+            from sim.calibration_board import add_board
+
+            add_board(spec, calibration_board, np.array([*self.cell.pick_centre, self.cell.floor_z]))
         self.close()
         self.model = _compile_with_bags(spec, bags) if bags else spec.compile()
         self.data = mujoco.MjData(self.model)
