@@ -108,7 +108,7 @@ def calibrate(scene: Scene, seed: int, views: int = 20, rng_seed: int = 0) -> Ca
     scene.build(seed, calibration_board=mount)
     m, d = scene.model, scene.data
     _clear_parts(scene)
-    ik, rng = ArmIK(), np.random.default_rng([rng_seed, seed, 3])
+    ik, rng = ArmIK(robot=scene.config.robot), np.random.default_rng([rng_seed, seed, 3])
     renderer = scene.renderer
     W, H = scene.config.width, scene.config.height
     board = m.body("calibration_board").id

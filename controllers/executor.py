@@ -100,7 +100,7 @@ class GraspExecutor:
 
     def __init__(self, scene: Scene, ik: ArmIK | None = None, config: ExecutorConfig = ExecutorConfig()) -> None:
         self.scene = scene
-        self.ik = ik or ArmIK()
+        self.ik = ik or ArmIK(robot=scene.config.robot)
         self.config = config
         self.on_step = None  # called after every control step (a video recorder)
         self._bind()

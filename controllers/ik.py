@@ -44,9 +44,10 @@ class IKResult:
 class ArmIK:
     """Solves tool-centre-point poses T_world_tcp (4, 4) for the six arm joints."""
 
-    def __init__(self, config: IKConfig | None = None) -> None:
+    def __init__(self, config: IKConfig | None = None, robot: str = "ur5e") -> None:
         self.config = config or IKConfig()
-        self.model = robot_model()
+        self.robot = robot
+        self.model = robot_model(robot)
         self.configuration = mink.Configuration(self.model)
         self._arm_qadr = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
         self.tcp_task = mink.FrameTask(TCP_SITE, "site", position_cost=1.0, orientation_cost=0.5, lm_damping=1e-3)

@@ -61,7 +61,7 @@ class TrialRunner:
     def __init__(self, spec: TrialSpec) -> None:
         self.spec = spec
         self.scene = Scene(spec.scene_config)
-        self.ik = ArmIK()
+        self.ik = ArmIK(robot=spec.scene_config.robot)
         self.proposer = make_proposer(spec.proposer, **spec.proposer_args)
 
     def run(self, index: int, video: Path | None = None) -> dict:

@@ -10,6 +10,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
+from sim.robot import ROBOTS
 
 WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum")
 CAMERA_MOUNTS = ("fixed", "wrist")
@@ -82,7 +83,8 @@ class RandomizationConfig:
 class SceneConfig:
     """Everything that defines a scene; the seed picks the rest.
 
-    workcell: one of WORKCELL_NAMES.  parts: number of parts dropped in.  part_types: catalog
+    workcell: one of WORKCELL_NAMES.  robot: one of sim.robot.ROBOTS (the same gripper on each).
+    parts: number of parts dropped in.  part_types: catalog
     names drawn from, uniformly.  pile: drop the parts onto each other (a dense pile) instead of
     apart.  clutter: occluders (paper labels, cable pieces) dropped on top.  belt_speed: conveyor
     speed, m/s.  camera_mount: "fixed" (eye-to-hand, above the parts) or "wrist" (eye-in-hand, the
@@ -96,6 +98,7 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
     """
 
     workcell: str = "tray"
+    robot: str = "ur5e"
     parts: int = 12
     part_types: tuple[str, ...] = ("screw_M3x12", "screw_M4x16", "screw_M5x20", "screw_M6x20", "washer_M6",
                                    "washer_M8", "washer_M10", "pin_3x16", "pin_4x20", "pin_6x24")
@@ -119,6 +122,8 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
     def __post_init__(self) -> None:
         if self.workcell not in WORKCELL_NAMES:
             raise ValueError(f"unknown workcell {self.workcell!r}; valid: {', '.join(WORKCELL_NAMES)}")
+        if self.robot not in ROBOTS:
+            raise ValueError(f"unknown robot {self.robot!r}; valid: {', '.join(ROBOTS)}")
         if not 1 <= self.parts <= 40:
             raise ValueError(f"parts must be between 1 and 40, got {self.parts}")
         if not self.part_types:

@@ -46,7 +46,7 @@ class BinPickEnv(gym.Env):
             high=np.array([W - 1, H - 1, np.pi, W], np.float32),
         )
         self.scene = Scene(self.config)
-        self.ik = ArmIK()
+        self.ik = ArmIK(robot=self.config.robot)
         self._frame = None
         self._attempts = 0
 

@@ -1,7 +1,13 @@
-"""Names and handles of the arm and gripper defined in assets/robot/ur5e_gripper.xml."""
+"""The arms (UR5e from assets/robot/ur5e_gripper.xml, or dm_control's Kinova Jaco) with the parallel
+gripper: names and handles shared by both, specs, robot-only models for IK, and home poses."""
 
 from __future__ import annotations
 
+import functools
+import warnings
+from pathlib import Path
+
+import dm_control
 import mujoco
 import numpy as np
 
@@ -21,23 +27,106 @@ GRIPPER_CLOSED_CTRL = 0.0  # m, commanded opening when closing on a part
 HOME_KEY = "home"
 
 
-def robot_spec() -> mujoco.MjSpec:
-    """A fresh spec of the arm with its gripper."""
-    return mujoco.MjSpec.from_file(str(ROBOT_XML))
+ROBOTS = ("ur5e", "jaco")
+"""Arms the scenes offer (`--set robot=jaco`); each carries the same parallel gripper."""
+JACO_XML = Path(dm_control.__file__).parent / "third_party" / "kinova" / "jaco_arm.xml"
+JACO_JOINTS = tuple(f"joint_{i}" for i in range(1, 7))
+JACO_WRIST_QUAT = (0.0, 0.70710678, 0.70710678, 0.0)  # dm_control's `wristsite`: the hand mount, z outwards
+JACO_HOME_GUESS = np.array([4.8, 2.9, 1.0, 4.2, 1.4, 1.3])  # rad, near Kinova's home posture
+HOME_TCP = (0.25, -0.25, 0.35)
+_EMPTY_PREFIX_WARNING = "Attaching a spec with an empty prefix"  # expected in _jaco_spec: names are kept on purpose
+warnings.filterwarnings("ignore", message=_EMPTY_PREFIX_WARNING)
 
 
-def _home_qpos() -> np.ndarray:
-    model = robot_spec().compile()
+def _attach_quietly(frame, body) -> None:
+    """frame.attach_body without MuJoCo's empty-prefix warning (printed by the C library)."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: None if _EMPTY_PREFIX_WARNING in msg else print(f"WARNING: {msg}"))
+    try:
+        frame.attach_body(body, "", "")
+    finally:
+        mujoco.set_mju_user_warning(previous)  # m: the tool waits here, pointing down, out of the top camera's view
+
+
+def _check(name: str) -> None:
+    if name not in ROBOTS:
+        raise ValueError(f"unknown robot {name!r}; valid: {', '.join(ROBOTS)}")
+
+
+def _jaco_spec() -> mujoco.MjSpec:
+    """dm_control's Kinova Jaco arm with our gripper at its wrist, joints and actuators named as the UR5e's."""
+    spec = mujoco.MjSpec.from_file(str(JACO_XML))
+    ur = mujoco.MjSpec.from_file(str(ROBOT_XML))
+    spec.body("b_base").name = ROBOT_ROOT_BODY
+    for exclude in spec.excludes:
+        exclude.bodyname1 = ROBOT_ROOT_BODY if exclude.bodyname1 == "b_base" else exclude.bodyname1
+    for old, new in zip(JACO_JOINTS, ARM_JOINTS, strict=True):
+        joint = spec.joint(old)
+        joint.name = new
+        joint.armature = 0.1  # dm_control's 4 / 2 kg m^2 steady its torque-driven arm; ours has position servos
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+    for geom in spec.geoms:  # the robot's collision scheme: hits the world, never itself
+        geom.contype, geom.conaffinity = 2, 1
+    frame = spec.body("b_6").add_frame(quat=list(JACO_WRIST_QUAT))
+    _attach_quietly(frame, ur.body("gripper"))  # no prefix: the gripper's names stay as the code knows them
+    # The attached gripper brings along what the UR5e file holds around it: its tendon, coupling equality and
+    # actuators (the arm's bind to the renamed Jaco joints) and its keyframe (UR5e-sized: dropped).
+    for key in list(spec.keys):
+        spec.delete(key)
+    for actuator in spec.actuators:
+        if actuator.name in ARM_JOINTS:  # the Jaco's torque limits: 40 N m on the large joints, 15 on the small
+            limit = 40.0 if ARM_JOINTS.index(actuator.name) < 3 else 15.0
+            actuator.forcerange = [-limit, limit]
+            actuator.ctrlrange = [-4 * np.pi, 4 * np.pi]
+    return spec
+
+
+def robot_spec(name: str = "ur5e") -> mujoco.MjSpec:
+    """A fresh spec of the named arm with its gripper (no keyframe: scenes set their own state)."""
+    _check(name)
+    if name == "jaco":
+        return _jaco_spec()
+    spec = mujoco.MjSpec.from_file(str(ROBOT_XML))
+    spec.delete(spec.key(HOME_KEY))
+    return spec
+
+
+@functools.cache
+def _compiled(name: str) -> mujoco.MjModel:
+    return robot_spec(name).compile()
+
+
+def robot_model(name: str = "ur5e") -> mujoco.MjModel:
+    """The robot alone (no parts, no free joints): the model IK solves on."""
+    return _compiled(name)
+
+
+def _ur5e_home() -> np.ndarray:
+    model = mujoco.MjSpec.from_file(str(ROBOT_XML)).compile()
     return model.key(HOME_KEY).qpos[[model.joint(j).qposadr[0] for j in ARM_JOINTS]].copy()
 
 
-HOME_QPOS = _home_qpos()
-"""Arm joint angles (rad) of the `home` keyframe: tool down, out of the top camera's view."""
+HOME_QPOS = _ur5e_home()
+"""UR5e joint angles (rad) of the `home` keyframe: tool down, out of the top camera's view."""
 
 
-def robot_model() -> mujoco.MjModel:
-    """The robot alone (no parts, no free joints): the model IK solves on."""
-    return robot_spec().compile()
+@functools.cache
+def _home(name: str) -> tuple[float, ...]:
+    if name == "ur5e":
+        return tuple(HOME_QPOS)
+    from controllers.ik import ArmIK, tool_down_pose
+
+    res = ArmIK(robot=name).solve(tool_down_pose(np.array(HOME_TCP), 0.0), JACO_HOME_GUESS)
+    if not res.converged:
+        raise RuntimeError(f"no IK solution for the {name} home pose")
+    return tuple(res.q)
+
+
+def home_qpos(name: str = "ur5e") -> np.ndarray:
+    """Arm joint angles (rad) with the tool pointing down at HOME_TCP."""
+    _check(name)
+    return np.array(_home(name))
 
 
 def robot_body_ids(model: mujoco.MjModel) -> np.ndarray:

@@ -274,8 +274,7 @@ class Scene:
         self.sensor_rng = np.random.default_rng([seed, 11])
         cfg = self.config
         layout = self.sample_layout(rng)
-        spec = robot.robot_spec()
-        spec.delete(spec.key(robot.HOME_KEY))  # sized for the robot alone; the scene sets its own state
+        spec = robot.robot_spec(cfg.robot)
         _add_environment(spec, cfg, rng)
         self.cell.build(spec)
         if cfg.camera_mount == "wrist":
@@ -346,6 +345,7 @@ class Scene:
         ready pose, or home."""
         from controllers.ik import tool_down_pose
 
+        home = robot.home_qpos(self.config.robot)
         if self.config.camera_mount == "wrist":  # the camera, not the TCP, above the pick area
             R_world_tool = tool_down_pose(np.zeros(3), 0.0)[:3, :3]
             offset = R_world_tool @ np.array(WRIST_CAMERA_POS)
@@ -353,12 +353,12 @@ class Scene:
         elif self.cell.ready_tcp is not None:
             position = np.array(self.cell.ready_tcp)
         else:
-            return robot.HOME_QPOS.copy()
-        key = tuple(np.round(position, 6))
+            return home
+        key = (self.config.robot, *np.round(position, 6))
         if key not in _START_POSES:
             from controllers.ik import ArmIK
 
-            res = ArmIK().solve(tool_down_pose(position, 0.0), robot.HOME_QPOS)
+            res = ArmIK(robot=self.config.robot).solve(tool_down_pose(position, 0.0), home)
             if not res.converged:
                 raise RuntimeError(f"no IK solution for the start pose at {position.tolist()} m")
             _START_POSES[key] = res.q

@@ -113,3 +113,23 @@ def test_too_many_parts_is_refused_before_running():
     with pytest.raises(ValueError, match="fit"):
         TrialSpec(scene="household-v0", scene_config=scene_config("household-v0").replace(parts=40),
                   proposer="oracle")
+
+
+def test_jaco_arm_carries_the_same_gripper_and_succeeds():
+    cfg = scene_config("bin-v0").replace(robot="jaco", parts=6)
+    scene = Scene(cfg)
+    scene.reset(1)
+    for _ in range(500):
+        mujoco.mj_step(scene.model, scene.data)
+    assert not [mujoco.mjtWarning(i).name for i, w in enumerate(scene.data.warning) if w.number]
+    assert scene.model.body("base").id > 0 and scene.model.site("tcp").id >= 0
+    scene.close()
+    runner = TrialRunner(TrialSpec(scene="bin-v0", scene_config=cfg, proposer="oracle", seed=0))
+    row = runner.run(0)
+    runner.close()
+    assert row["success"], row
+
+
+def test_unknown_robot_is_refused():
+    with pytest.raises(ValueError, match="valid: ur5e, jaco"):
+        scene_config("bin-v0").replace(robot="panda")
