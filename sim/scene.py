@@ -250,9 +250,13 @@ class Scene:
                                  f"{cfg.workcell} pick area; use a larger tray_size")
             for _ in range(PLACEMENT_TRIES):
                 xy = rng.uniform(lo, hi)
+                if not cell.holds(xy, r):
+                    continue
                 near = [(o, q, z) for o, q, _, z in placed if np.linalg.norm(xy - q) < r + o.footprint_radius]
                 if cfg.pile:
                     bottom = max([z + o.height for o, _, z in near], default=cell.floor_z) + 0.002
+                    if bottom - cell.floor_z > cell.max_pile_height:
+                        continue
                     placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), bottom))
                     break
                 if all(np.linalg.norm(xy - q) >= r + o.footprint_radius + PART_GAP for o, q, _, _ in placed):

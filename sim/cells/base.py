@@ -72,6 +72,7 @@ class Workcell:
     camera_yaw = 0.0
     floor_geoms: tuple[str, ...] = ("table",)
     ready_tcp: tuple[float, float, float] | None = None  # where the tool waits (tool down), m; None = home
+    max_pile_height = np.inf  # m: a piled part's bottom stays at most this far above the floor
 
     def __init__(self, config) -> None:
         self.config = config
@@ -93,6 +94,11 @@ class Workcell:
         spec.worldbody.add_camera(name=TOP_CAMERA, pos=list(pos), quat=q.tolist(), fovy=self.config.fovy)
 
     # ---- behaviour ----------------------------------------------------------------
+    def holds(self, xy, radius: float) -> bool:
+        """Whether a footprint circle (world xy, radius m) lies inside the pick area's walls (drawn layouts
+        are kept only where it does; the square pick area is the default)."""
+        return True
+
     def reachable(self, point) -> bool:
         """Whether a tool can get at a part at this world point (the drum's lid hides some)."""
         return True

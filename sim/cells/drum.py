@@ -21,6 +21,7 @@ BASKET_CENTER = np.array([0.12, -0.46])
 BASKET_SIZE = (0.26, 0.20)
 BASKET_FLOOR_Z = 0.008
 BASKET_WALL = 0.08
+EXIT_RADIUS = 0.07  # m: a bag hanging from the needle this far off the axis passes the opening
 RELEASE_Z = 0.34  # m, needle tip height over the basket when the suction lets go
 
 
@@ -34,8 +35,7 @@ class DrumCell(Workcell):
     def __init__(self, config) -> None:
         super().__init__(config)
         self.pick_centre = DRUM_CENTER.copy()
-        half = 0.20  # square of bag centres (less the bag footprint) well inside the round wall
-        self.pick_half = np.array([half, half])
+        self.pick_half = np.array([DRUM_RADIUS, DRUM_RADIUS])  # bags are kept inside the round wall by holds()
 
     def build(self, spec) -> None:
         body = spec.worldbody.add_body(name="drum", pos=[*DRUM_CENTER, 0.0])
@@ -62,17 +62,26 @@ class DrumCell(Workcell):
                      BASKET_FLOOR_Z, [0.3, 0.45, 0.6, 1])
 
     approach_clearance_z = DRUM_TOP_Z + 0.06
+    max_pile_height = 0.14  # bags stay below the lid
     max_tool_tilt_deg = 15.0  # the needle's shaft must clear the lid's edge
     ready_tcp = (0.40, -0.20, 0.50)  # the needle waits above the drum's rim
+
+    def holds(self, xy, radius: float) -> bool:
+        return bool(np.hypot(*(np.asarray(xy) - DRUM_CENTER)) + radius < DRUM_RADIUS - 0.01)
 
     def reachable(self, point) -> bool:
         return bool(np.hypot(*(np.asarray(point[:2]) - DRUM_CENTER)) < OPENING_RADIUS - 0.06)
 
     def extraction(self, tip_world: np.ndarray) -> list[np.ndarray]:
-        """Up a little, over to the drum's axis, then up through the opening."""
-        low = max(float(tip_world[2]) + 0.06, DRUM_FLOOR_Z + 0.18)
-        return [np.array([tip_world[0], tip_world[1], low]), np.array([*DRUM_CENTER, low]),
-                np.array([*DRUM_CENTER, DRUM_TOP_Z + 0.16])]
+        """Up clear of the neighbours, in towards the drum's axis only as far as the opening needs (a
+        hanging bag dragged sideways through the pile catches), then up through the opening."""
+        z = float(tip_world[2])
+        low = max(z, min(z + 0.05, DRUM_TOP_Z - 0.06))  # the held bag's top stays under the lid
+        offset = np.asarray(tip_world[:2]) - DRUM_CENTER
+        radius = float(np.linalg.norm(offset))
+        inner = offset * min(1.0, EXIT_RADIUS / radius) if radius > 1e-9 else offset
+        return [np.array([*tip_world[:2], low]), np.array([*(DRUM_CENTER + inner), low]),
+                np.array([*(DRUM_CENTER + inner), DRUM_TOP_Z + 0.16])]
 
     def extracted(self, scene, part) -> bool:
         """Out of the drum: the bag's lowest point has cleared the lid."""
