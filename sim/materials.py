@@ -46,8 +46,8 @@ MATERIALS: dict[str, Material] = {m.name: m for m in (
     Material(name="wood", density=600.0, rgba=(0.72, 0.55, 0.35, 1.0), specular=0.05, shininess=0.1),
     Material(name="aluminium", density=2700.0, rgba=(0.75, 0.10, 0.12, 1.0), specular=0.8, shininess=0.8,
              reflectance=0.1),
-    Material(name="mesh_fabric", density=300.0, rgba=(0.85, 0.85, 0.88, 1.0), specular=0.05, shininess=0.1,
-             colour_jitter=0.12),
+    Material(name="mesh_fabric", density=300.0, rgba=(0.70, 0.72, 0.76, 1.0), specular=0.05, shininess=0.1,
+             colour_jitter=0.25),
     Material(name="coloured_plastic", density=1200.0, rgba=(0.25, 0.45, 0.80, 1.0), specular=0.3, shininess=0.4),
 )}
 

@@ -296,7 +296,8 @@ class Scene:
         for i, (pt, xy, yaw, bottom) in enumerate(layout):
             look = pt.look
             spread = look.colour_jitter * (2.0 if jit.colours else 1.0)
-            tint = rng.uniform(-spread, spread, 3) if jit.colours else np.full(3, rng.uniform(-spread, spread))
+            per_channel = jit.colours or pt.deformable  # wash bags come in many colours
+            tint = rng.uniform(-spread, spread, 3) if per_channel else np.full(3, rng.uniform(-spread, spread))
             rgba = np.clip(np.array(look.rgba) + [*tint, 0.0], 0.0, 1.0)
             if pt.deformable:
                 bags.append(_bag_xml(i, pt, rgba, np.array([xy[0], xy[1], bottom + pt.height / 2]), yaw))
