@@ -11,7 +11,7 @@ BIN_CENTER = np.array([0.15, -0.42])
 BIN_SIZE = (0.16, 0.14)  # m, inner x, y
 BIN_FLOOR_Z = 0.008
 BIN_WALL_HEIGHT = 0.05
-RELEASE_Z = 0.15  # m, fingertip height over the drop bin when the gripper opens
+RELEASE_Z = 0.10  # m, fingertip height over the drop bin when the gripper opens (lower: fewer bounce out)
 
 
 class TrayCell(Workcell):
