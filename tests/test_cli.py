@@ -8,7 +8,7 @@ from experiments.cli import main
     [
         (["trials", "--scene", "nope-v0"], "valid: bin-v0"),
         (["trials", "--proposer", "nope"], "valid: oracle"),
-        (["trials", "--set", "bogus=1"], "valid: workcell, parts"),
+        (["trials", "--set", "bogus=1"], "valid: workcell, robot, parts"),
         (["trials", "--set", "parts=-3"], "parts must be"),
         (["trials", "--set", "light=-0.5"], "light must be"),
         (["trials", "--set", "parts=lots"], "not a valid int"),
