@@ -11,18 +11,42 @@ import csv
 import json
 from pathlib import Path
 
+from controllers.outcome import Outcome
 from experiments.plots import plt
 from experiments.results import write_text_atomic
+from sim.config import SCENES
 
-REASONS = ("MISSED", "WRONG_PART", "CENTER_OFFSET", "COLLISION", "SLIP", "IK_FAIL", "UNREACHABLE", "TIMEOUT",
-           "PLACE_FAIL", "SIM_INVALID")
+REASONS = tuple(o.value for o in Outcome if not o.is_success)
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = tuple(v) if isinstance(v, list) else v
+    return out
+
+
+def setting(run_dir: Path, scene: str) -> str:
+    """The scene id, with the options where the run's config differs from the scene's defaults."""
+    path = run_dir / "config.json"
+    if not path.is_file() or scene not in SCENES:
+        return scene
+    ran = _flat(json.loads(path.read_text()).get("scene_config", {}))
+    default = _flat(SCENES[scene].to_dict())
+    changed = [f"{k}={','.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in ran.items()
+               if k in default and default[k] != v]
+    return f"{scene} [{'; '.join(changed)}]" if changed else scene
 
 
 def _load(dirs: list[Path]) -> tuple[list[dict], list[dict]]:
     trials, evals = [], []
     for d in dirs:
         if (d / "summary.json").is_file():
-            trials.append(json.loads((d / "summary.json").read_text()) | {"dir": str(d)})
+            summary = json.loads((d / "summary.json").read_text())
+            trials.append(summary | {"dir": str(d), "setting": setting(d, summary["scene"])})
         elif (d / "metrics.json").is_file():
             evals.append(json.loads((d / "metrics.json").read_text()) | {"dir": str(d)})
         else:
@@ -46,7 +70,7 @@ def write_report(dirs: list[Path], out: Path) -> str:
             px, mm = s["center_error_px"], s["center_error_mm"]
             lo, hi = s["success_ci95"]
             jitter = s.get("jitter_px", {}).get("median") if isinstance(s.get("jitter_px"), dict) else None
-            rows.append([s["proposer"], s["scene"], s["trials"], f"{100 * s['success_rate']:.1f}",
+            rows.append([s["proposer"], s["setting"], s["trials"], f"{100 * s['success_rate']:.1f}",
                          f"{100 * lo:.1f}-{100 * hi:.1f}", f"{_f(px['mean'])} / {_f(px['median'])}",
                          f"{_f(mm['mean'])} / {_f(mm['median'])}", _f(jitter), _f(s["detect_ms"]["median"], 1),
                          _f(s["seconds_per_trial"])])
@@ -54,7 +78,7 @@ def write_report(dirs: list[Path], out: Path) -> str:
                   "|" + "---|" * len(head)] + ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / "closed_loop.csv", head, rows)
         fhead = ["proposer", "scene", *REASONS]
-        frows = [[s["proposer"], s["scene"], *(s["failures"].get(r, 0) for r in REASONS)] for s in trials]
+        frows = [[s["proposer"], s["setting"], *(s["failures"].get(r, 0) for r in REASONS)] for s in trials]
         lines += ["## Failures by reason", "", "| " + " | ".join(fhead) + " |", "|" + "---|" * len(fhead)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in frows] + [""]
         _csv(out / "failures.csv", fhead, frows)
