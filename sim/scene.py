@@ -248,6 +248,7 @@ class Scene:
             if np.any(lo > hi):
                 raise ValueError(f"part type {pt.name} ({2 * r * 1000:.0f} mm across) does not fit the "
                                  f"{cfg.workcell} pick area; use a larger tray_size")
+            lowest = None  # piled: the lowest spot seen, taken if none stays under the cell's pile height
             for _ in range(PLACEMENT_TRIES):
                 xy = rng.uniform(lo, hi)
                 if not cell.holds(xy, r):
@@ -256,6 +257,7 @@ class Scene:
                 if cfg.pile:
                     bottom = max([z + o.height for o, _, z in near], default=cell.floor_z) + 0.002
                     if bottom - cell.floor_z > cell.max_pile_height:
+                        lowest = (xy, bottom) if lowest is None or bottom < lowest[1] else lowest
                         continue
                     placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), bottom))
                     break
@@ -263,6 +265,9 @@ class Scene:
                     placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), cell.floor_z))  # drop drawn in build
                     break
             else:
+                if lowest is not None:
+                    placed.append((pt, lowest[0], float(rng.uniform(-np.pi, np.pi)), lowest[1]))
+                    continue
                 raise ValueError(f"{cfg.parts} parts do not fit in the {cfg.workcell} pick area "
                                  f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m); use fewer parts "
                                  "or a larger tray_size")
