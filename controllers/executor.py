@@ -425,7 +425,7 @@ class GraspExecutor:
             T_lift = T_grasp.copy()
             T_lift[2, 3] += cfg.lift_height
             if moving:
-                T_lift = self._intercept(T_pre, T_grasp, v, t_obs, cfg)
+                T_lift = self._intercept(T_pre, T_grasp, v, t_obs, attempt)
                 phase = Phase.LIFT
             else:
                 self._move(phase, T_pre, cfg.speed)
@@ -479,15 +479,17 @@ class GraspExecutor:
             raise _Abort(Outcome.UNREACHABLE, f"grasp at {np.round(p, 3).tolist()} m is outside the workspace")
 
     def _check_closed(self, attempt: Attempt) -> None:
+        """MISSED where the fingers closed on nothing."""
         attempt.grip_width_m = self.grip_width()
         if attempt.grip_width_m < 0.0008:
             raise _Abort(Outcome.MISSED, "fingers closed on nothing")
 
     # ---- interception of a moving part -----------------------------------------------------
-    def _intercept(self, T_pre: np.ndarray, T_grasp: np.ndarray, v: np.ndarray, t_obs: float, cfg) -> np.ndarray:
+    def _intercept(self, T_pre: np.ndarray, T_grasp: np.ndarray, v: np.ndarray, t_obs: float,
+                   attempt: Attempt) -> np.ndarray:
         """PREGRASP to LIFT on a part riding at velocity v (m/s), its grasp observed at t_obs.
         Returns the lift pose reached."""
-        d = self.scene.data
+        d, cfg = self.scene.data, self.config
 
         def moving(T: np.ndarray):
             def at(t: float) -> np.ndarray:
@@ -512,9 +514,7 @@ class GraspExecutor:
         approach = max(0.3, 1.875 * cfg.pregrasp_height / cfg.approach_speed)
         self._track(Phase.APPROACH, pre_at, grasp_at, approach)
         self._track(Phase.CLOSE, grasp_at, grasp_at, cfg.close_s, grip_to=robot.GRIPPER_CLOSED_CTRL)
-        attempt_width = self.grip_width()
-        if attempt_width < 0.0008:
-            raise _Abort(Outcome.MISSED, "fingers closed on nothing")
+        self._check_closed(attempt)
         T_lift = grasp_at(d.time + 0.3)
         T_lift[2, 3] += cfg.lift_height
         lift_s = max(0.4, 1.875 * cfg.lift_height / (2 * cfg.approach_speed))

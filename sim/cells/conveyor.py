@@ -12,7 +12,7 @@ import numpy as np
 
 from sim.catalog import part_type
 from sim.cells.base import PlaceTarget, Workcell, add_open_box, env_geom, in_box
-from sim.cells.nests import nest_row
+from sim.cells.nests import NestTargets, nest_row
 
 BELT_X = 0.45
 BELT_Y = (-0.45, 0.60)  # m, belt start and end
@@ -92,7 +92,7 @@ class SortingConveyor(_Belt):
         return "released part did not land in a sorting bin"
 
 
-class BitsConveyor(_Belt):
+class BitsConveyor(NestTargets, _Belt):
     """Screwdriver bits on the belt: pick types go to their storage-box nest, skip types ride on."""
 
     floor_geoms = ("table", "belt", "storage_box")
@@ -111,17 +111,3 @@ class BitsConveyor(_Belt):
                  pos=[0, 0, BOX_FLOOR_Z / 2], rgba=[0.15, 0.25, 0.45, 1])
         for i, nest in enumerate(self.nests.values()):
             nest.build(spec.worldbody, f"slot{i}", SLOT_WALL_M, [0.12, 0.2, 0.38, 1])
-
-    def wants(self, class_name: str) -> bool:
-        return class_name in self.nests
-
-    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
-        if class_name not in self.nests:
-            raise ValueError(f"no nest for class {class_name!r}")
-        return self.nests[class_name].place_target()
-
-    def judge_place(self, scene, part) -> str | None:
-        if part.type.class_name not in self.nests:
-            return f"picked a {part.type.class_name}, which the task leaves on the belt"
-        T = scene.part_pose(part)
-        return self.nests[part.type.class_name].judge(scene.part_point(part), T[:3, :3] @ part.type.long_axis)

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 
 from sim.catalog import part_type
-from sim.cells.base import PlaceTarget, add_open_box, env_geom
-from sim.cells.nests import nest_row
+from sim.cells.base import add_open_box, env_geom
+from sim.cells.nests import NestTargets, nest_row
 from sim.cells.tray import TRAY_WALL_HEIGHT, TrayCell
 
 PLATE_CENTER = np.array([0.2, -0.40])
@@ -16,7 +16,7 @@ NEST_CLEARANCE_M = 0.0005
 NEST_WALL_M = 0.003
 
 
-class FixtureCell(TrayCell):
+class FixtureCell(NestTargets, TrayCell):
     """Parts in a tray; each picked part goes into the nest of its type (0.5 mm clearance)."""
 
     floor_geoms = ("table", "tray_floor", "fixture_plate")
@@ -35,17 +35,3 @@ class FixtureCell(TrayCell):
                  size=[*self.plate_half, PLATE_TOP_Z / 2], pos=[0, 0, PLATE_TOP_Z / 2], rgba=[0.55, 0.57, 0.6, 1])
         for i, nest in enumerate(self.nests.values()):
             nest.build(spec.worldbody, f"nest{i}", NEST_WALL_M, [0.35, 0.37, 0.42, 1])
-
-    def wants(self, class_name: str) -> bool:
-        return class_name in self.nests
-
-    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
-        if class_name not in self.nests:
-            raise ValueError(f"no nest for class {class_name!r}")
-        return self.nests[class_name].place_target()
-
-    def judge_place(self, scene, part) -> str | None:
-        if part.type.class_name not in self.nests:
-            return f"picked a {part.type.class_name}, which the task leaves on the belt"
-        T = scene.part_pose(part)
-        return self.nests[part.type.class_name].judge(scene.part_point(part), T[:3, :3] @ part.type.long_axis)

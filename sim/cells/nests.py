@@ -133,3 +133,24 @@ def nest_row(types: list[PartType], centre, floor_z: float, clearance: float, ax
                                      axial_clearance)
         x += width + spacing
     return nests, length
+
+
+class NestTargets:
+    """Workcell behaviour for a task that sets each part into the nest of its (detected) class; the
+    workcell fills `self.nests` (class name -> Nest)."""
+
+    nests: dict[str, Nest]
+
+    def wants(self, class_name: str) -> bool:
+        return class_name in self.nests
+
+    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
+        if class_name not in self.nests:
+            raise ValueError(f"no nest for class {class_name!r}; nests: {', '.join(self.nests)}")
+        return self.nests[class_name].place_target()
+
+    def judge_place(self, scene, part) -> str | None:
+        if part.type.class_name not in self.nests:
+            return f"picked a {part.type.class_name}, which has no nest here"
+        T = scene.part_pose(part)
+        return self.nests[part.type.class_name].judge(scene.part_point(part), T[:3, :3] @ part.type.long_axis)
