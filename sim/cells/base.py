@@ -5,6 +5,7 @@ World frame: z up, the table top at z = 0, the robot base at the origin.
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 
 import mujoco
@@ -57,7 +58,7 @@ def in_box(point, centre, inner, floor_z: float, top: float) -> bool:
             and floor_z - 0.002 < point[2] < floor_z + top)
 
 
-class Workcell:
+class Workcell(abc.ABC):
     """Base of the workcells.  Subclasses set the class attributes and build their geometry.
 
     pick_centre, pick_half: (2,) centre and half-size of the area the parts are dropped into, m.
@@ -78,8 +79,9 @@ class Workcell:
         self.config = config
 
     # ---- geometry -----------------------------------------------------------------
+    @abc.abstractmethod
     def build(self, spec: mujoco.MjSpec) -> None:
-        raise NotImplementedError
+        """Add the workcell's geometry (and no camera: the scene adds those) to the spec."""
 
     def add_top_camera(self, spec: mujoco.MjSpec, pos, yaw_jitter: float = 0.0, tilt=(0.0, 0.0)) -> None:
         """The fixed eye-to-hand camera looking straight down (then tilted by `tilt` rad about x, y)."""
@@ -128,9 +130,10 @@ class Workcell:
         return abs(point[0] - c[0]) < h[0] + 0.01 and abs(point[1] - c[1]) < h[1] + 0.01 and \
             point[2] < self.floor_z + 0.05
 
+    @abc.abstractmethod
     def place_target(self, scene, part, class_name: str) -> PlaceTarget:
-        raise NotImplementedError
+        """Where a held part the detector saw as `class_name` goes."""
 
+    @abc.abstractmethod
     def judge_place(self, scene, part) -> str | None:
         """None where the released part is where the task wants it, else the reason it is not."""
-        raise NotImplementedError
