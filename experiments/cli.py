@@ -273,9 +273,7 @@ def _cmd_gallery(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from detector.oracle import OracleProposer
-    from experiments.pictures import contact_sheet, depth_image, labelled_rgb, segmentation_image, write_png
-    from sim.labels import ground_truth
+    from experiments.pictures import contact_sheet, depth_image, observe_labelled, segmentation_image, write_png
     from sim.scene import VIEW_CAMERA, Scene
 
     config = _scene_config(args)
@@ -283,14 +281,8 @@ def _cmd_render(args) -> int:
     scene = Scene(config)
     try:
         scene.reset(args.seed)
-        frame = scene.observe()
-        labels = ground_truth(scene, frame, scene.camera)
-        oracle = OracleProposer()
-        oracle.reset(scene)
-        best = next(iter(oracle.propose(frame)), None)
-        chosen = (best.u, best.v, best.angle, best.width_px) if best else None
-        images = [labelled_rgb(frame, labels, chosen), depth_image(frame.depth), segmentation_image(frame.seg),
-                  scene.renderer.rgb(VIEW_CAMERA)]
+        frame, labelled = observe_labelled(scene)
+        images = [labelled, depth_image(frame.depth), segmentation_image(frame.seg), scene.renderer.rgb(VIEW_CAMERA)]
     finally:
         scene.close()
     titles = [f"{args.scene} seed {args.seed}: RGB, boxes, oracle grasp", "depth (near = bright)",

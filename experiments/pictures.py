@@ -74,24 +74,31 @@ def contact_sheet(images: list[np.ndarray], titles: list[str], cols: int = 2) ->
     return sheet
 
 
+def observe_labelled(scene) -> tuple[Frame, np.ndarray]:
+    """The scene camera's frame and its RGB with labels and the oracle's chosen grasp drawn."""
+    from detector.oracle import OracleProposer
+    from sim.labels import ground_truth
+
+    frame = scene.observe()
+    labels = ground_truth(scene, frame, scene.camera)
+    oracle = OracleProposer()
+    oracle.reset(scene)
+    best = next(iter(oracle.propose(frame)), None)
+    chosen = (best.u, best.v, best.angle, best.width_px) if best else None
+    return frame, labelled_rgb(frame, labels, chosen)
+
+
 def scene_gallery(scene_ids: list[str], seed: int) -> np.ndarray:
     """One row per scene: the scene camera's RGB (labelled, with the oracle's grasp), its depth, the view."""
-    from detector.oracle import OracleProposer
     from sim.config import scene_config
-    from sim.labels import ground_truth
     from sim.scene import VIEW_CAMERA, Scene
 
     images, titles = [], []
     for scene_id in scene_ids:
         scene = Scene(scene_config(scene_id))
         scene.reset(seed)
-        frame = scene.observe()
-        labels = ground_truth(scene, frame, scene.camera)
-        oracle = OracleProposer()
-        oracle.reset(scene)
-        best = next(iter(oracle.propose(frame)), None)
-        chosen = (best.u, best.v, best.angle, best.width_px) if best else None
-        images += [labelled_rgb(frame, labels, chosen), depth_image(frame.depth), scene.renderer.rgb(VIEW_CAMERA)]
+        frame, labelled = observe_labelled(scene)
+        images += [labelled, depth_image(frame.depth), scene.renderer.rgb(VIEW_CAMERA)]
         titles += [f"{scene_id}: {scene.camera} camera RGB", f"{scene_id}: depth", f"{scene_id}: view"]
         scene.close()
     return contact_sheet(images, titles, cols=3)
