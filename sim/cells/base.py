@@ -137,3 +137,37 @@ class Workcell(abc.ABC):
     @abc.abstractmethod
     def judge_place(self, scene, part) -> str | None:
         """None where the released part is where the task wants it, else the reason it is not."""
+
+
+@dataclass(frozen=True)
+class DropBox:
+    """One open box every picked part is dropped into.  centre: (2,) world xy, m.  size: inner (x, y), m.
+    floor_z: floor top, m.  depth: how high above the floor a part still counts as in it, m.
+    release_z: fingertip (or needle tip) height at release, m.  name: for the failure reason."""
+
+    centre: np.ndarray
+    size: tuple[float, float]
+    floor_z: float
+    depth: float
+    release_z: float
+    name: str
+
+    def place_target(self) -> PlaceTarget:
+        return PlaceTarget(xy=np.array(self.centre, dtype=float), release_z=self.release_z)
+
+    def judge(self, point) -> str | None:
+        if in_box(point, self.centre, self.size, self.floor_z, self.depth):
+            return None
+        return f"released part did not land in the {self.name}"
+
+
+class DropBoxTarget:
+    """Workcell behaviour for a task that drops every part into `self.drop_box`."""
+
+    drop_box: DropBox
+
+    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
+        return self.drop_box.place_target()
+
+    def judge_place(self, scene, part) -> str | None:
+        return self.drop_box.judge(scene.part_point(part))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.cells.base import PlaceTarget, Workcell, add_open_box, env_geom, in_box
+from sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box, env_geom
 
 DRUM_CENTER = np.array([0.50, 0.0])
 DRUM_RADIUS = 0.28  # m, inner
@@ -25,8 +25,10 @@ EXIT_RADIUS = 0.07  # m: a bag hanging from the needle this far off the axis pas
 RELEASE_Z = 0.34  # m, needle tip height over the basket when the suction lets go
 
 
-class DrumCell(Workcell):
+class DrumCell(DropBoxTarget, Workcell):
     """Bags piled in a drum; picked through the opening, one by one, into a basket."""
+
+    drop_box = DropBox(BASKET_CENTER, BASKET_SIZE, BASKET_FLOOR_Z, 0.2, RELEASE_Z, "basket")
 
     floor_z = DRUM_FLOOR_Z
     floor_geoms = ("table",)
@@ -89,14 +91,3 @@ class DrumCell(Workcell):
 
     def in_pick_area(self, point) -> bool:
         return bool(np.hypot(*(np.asarray(point[:2]) - DRUM_CENTER)) < DRUM_RADIUS and point[2] < DRUM_TOP_Z)
-
-    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
-        return PlaceTarget(xy=BASKET_CENTER.copy(), release_z=RELEASE_Z)
-
-    def judge_place(self, scene, part) -> str | None:
-        if in_box(scene.part_point(part), BASKET_CENTER, BASKET_SIZE, BASKET_FLOOR_Z, 0.2):
-            return None
-        return "released bag did not land in the basket"
-
-
-

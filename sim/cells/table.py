@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.cells.base import PlaceTarget, Workcell, add_open_box, in_box
+from sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box
 
 BOX_CENTER = np.array([0.12, -0.45])
 BOX_SIZE = (0.24, 0.20)
@@ -13,8 +13,10 @@ BOX_WALL = 0.06
 RELEASE_Z = 0.30  # m: the tallest object (a 115 mm can held at its top) clears the walls
 
 
-class HouseholdTable(Workcell):
+class HouseholdTable(DropBoxTarget, Workcell):
     """Objects lying or standing on a table mat; the wrist camera looks from an observation pose."""
+
+    drop_box = DropBox(BOX_CENTER, BOX_SIZE, BOX_FLOOR_Z, 0.2, RELEASE_Z, "box")
 
     floor_z = 0.005
     floor_geoms = ("table", "mat_floor", "box_floor")
@@ -29,11 +31,3 @@ class HouseholdTable(Workcell):
                      self.floor_z, [0.55, 0.58, 0.52, 1], wall=0.004)
         add_open_box(spec.worldbody, "box", BOX_CENTER, BOX_SIZE, BOX_WALL, BOX_FLOOR_Z, BOX_FLOOR_Z,
                      [0.62, 0.48, 0.3, 1])
-
-    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
-        return PlaceTarget(xy=BOX_CENTER.copy(), release_z=RELEASE_Z)
-
-    def judge_place(self, scene, part) -> str | None:
-        if in_box(scene.part_point(part), BOX_CENTER, BOX_SIZE, BOX_FLOOR_Z, 0.2):
-            return None
-        return "released object did not land in the box"

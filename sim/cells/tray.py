@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.cells.base import PlaceTarget, Workcell, add_open_box, in_box
+from sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box
 
 TRAY_WALL_HEIGHT = 0.04  # m above the floor
 BIN_CENTER = np.array([0.15, -0.42])
@@ -14,8 +14,10 @@ BIN_WALL_HEIGHT = 0.05
 RELEASE_Z = 0.10  # m, fingertip height over the drop bin when the gripper opens (lower: fewer bounce out)
 
 
-class TrayCell(Workcell):
+class TrayCell(DropBoxTarget, Workcell):
     """Parts in a tray (inner size from the config), picked into a drop bin."""
+
+    drop_box = DropBox(BIN_CENTER, BIN_SIZE, BIN_FLOOR_Z, 0.06, RELEASE_Z, "drop bin")
 
     floor_z = 0.01
     floor_geoms = ("table", "tray_floor", "drop_bin_floor")
@@ -30,11 +32,3 @@ class TrayCell(Workcell):
                      self.floor_z, [0.28, 0.36, 0.46, 1])
         add_open_box(spec.worldbody, "drop_bin", BIN_CENTER, BIN_SIZE, BIN_WALL_HEIGHT, BIN_FLOOR_Z, BIN_FLOOR_Z,
                      [0.55, 0.33, 0.17, 1])
-
-    def place_target(self, scene, part, class_name: str) -> PlaceTarget:
-        return PlaceTarget(xy=BIN_CENTER.copy(), release_z=RELEASE_Z)
-
-    def judge_place(self, scene, part) -> str | None:
-        if in_box(scene.part_point(part), BIN_CENTER, BIN_SIZE, BIN_FLOOR_Z, 0.06):
-            return None
-        return "released part did not land in the drop bin"
