@@ -60,13 +60,15 @@ class RandomizationConfig:
 
     light_levels: key-light intensities drawn from uniformly (S0's robustness test: 1.0, 0.8,
     0.6, 0.4); empty = the config's `light`.  light_dir_deg: largest tilt of the key light.
-    colours: draw part colours within their material's jitter.  camera_mm, camera_deg: largest
+    colours: draw part colours within their material's jitter.  surfaces: draw the colour of the
+    table and of every floor the parts lie on, and give them a speckled texture.  camera_mm, camera_deg: largest
     position and angle jitter of the fixed camera (its true pose is what the frame reports).
     """
 
     light_levels: tuple[float, ...] = ()
     light_dir_deg: float = 0.0
     colours: bool = False
+    surfaces: bool = False
     camera_mm: float = 0.0
     camera_deg: float = 0.0
 

@@ -142,6 +142,26 @@ def _compile_with_bags(spec: mujoco.MjSpec, bags: list[tuple[str, str]]) -> mujo
     return mujoco.MjSpec.from_string(xml).compile()
 
 
+def _randomize_surfaces(spec: mujoco.MjSpec, floor_geoms: tuple[str, ...], rng: np.random.Generator) -> None:
+    """A drawn colour and a speckled texture (random dots of another drawn colour) for the table and the
+    floors parts lie on."""
+    for name in floor_geoms:
+        geom = spec.geom(name)
+        if geom is None:
+            continue
+        base, dots = rng.uniform(0.15, 0.75, 3), rng.uniform(0.1, 0.9, 3)
+        spec.add_texture(name=f"{name}_texture", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT, width=256, height=256, rgb1=base.tolist(),
+                         rgb2=base.tolist(), mark=mujoco.mjtMark.mjMARK_RANDOM, random=float(rng.uniform(0.02, 0.2)),
+                         markrgb=dots.tolist())
+        mat = spec.add_material(name=f"{name}_material", texrepeat=[4, 4], texuniform=True)
+        textures = list(mat.textures)
+        textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = f"{name}_texture"
+        mat.textures = textures
+        geom.material = mat.name
+        geom.rgba = [1.0, 1.0, 1.0, 1.0]
+
+
 def _add_wrist_camera(spec: mujoco.MjSpec, fovy: float) -> None:
     gripper = spec.body("gripper")
     gripper.add_camera(name=WRIST_CAMERA, pos=list(WRIST_CAMERA_POS), quat=[0.0, 1.0, 0.0, 0.0], fovy=fovy)
@@ -281,11 +301,14 @@ class Scene:
         adds drawn geoms, so the scene of the seed is otherwise the same."""
         rng = np.random.default_rng(seed)
         self.sensor_rng = np.random.default_rng([seed, 11])
+        look_rng = np.random.default_rng([seed, 13])  # randomization draws: the layout stays the seed's
         cfg = self.config
         layout = self.sample_layout(rng)
         spec = robot.robot_spec(cfg.robot)
-        _add_environment(spec, cfg, rng)
+        _add_environment(spec, cfg, look_rng)
         self.cell.build(spec)
+        if cfg.randomize.surfaces:
+            _randomize_surfaces(spec, self.cell.floor_geoms, look_rng)
         if cfg.camera_mount == "wrist":
             _add_wrist_camera(spec, cfg.fovy)
         if self.tool == "suction":
@@ -294,8 +317,8 @@ class Scene:
         cam_pos = np.array([*self.cell.pick_centre, self.cell.floor_z + cfg.camera_height])
         angles = np.zeros(3)
         if jit.camera_mm or jit.camera_deg:
-            cam_pos += rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
-            angles = rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
+            cam_pos += look_rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
+            angles = look_rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
         self.cell.add_top_camera(spec, cam_pos, yaw_jitter=angles[2], tilt=(angles[0], angles[1]))
         bags: list[tuple[str, str]] = []
         for i, (pt, xy, yaw, bottom) in enumerate(layout):

@@ -1,5 +1,7 @@
 """Every scene builds, steps 1 s without a MuJoCo warning, and runs a seeded oracle trial that succeeds."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -8,7 +10,7 @@ import sim
 from experiments.trials import TrialRunner, TrialSpec
 from sim.catalog import part_type
 from sim.cells.nests import Nest
-from sim.config import SCENES, SceneConfig, SensorConfig, scene_config
+from sim.config import SCENES, RandomizationConfig, SceneConfig, SensorConfig, scene_config
 from sim.scene import Scene
 
 SMALL = {"width": 320, "height": 240}
@@ -133,3 +135,19 @@ def test_jaco_arm_carries_the_same_gripper_and_succeeds():
 def test_unknown_robot_is_refused():
     with pytest.raises(ValueError, match="valid: ur5e, jaco"):
         scene_config("bin-v0").replace(robot="panda")
+
+
+def test_surface_randomization_changes_the_look_not_the_layout():
+    base = SceneConfig(parts=4, **SMALL)
+    varied = dataclasses.replace(base, randomize=RandomizationConfig(surfaces=True, light_levels=(1.0, 0.4)))
+    frames, poses = [], []
+    for cfg in (base, varied, varied):
+        scene = Scene(cfg)
+        scene.build(6)
+        poses.append(scene.data.qpos.copy())
+        frames.append(scene.observe())
+        scene.close()
+    assert np.array_equal(poses[0], poses[1])  # same parts at the same drop poses
+    assert np.array_equal(frames[1].rgb, frames[2].rgb)  # reproducible
+    floor = frames[0].seg < 0
+    assert np.abs(frames[0].rgb[floor].astype(int) - frames[1].rgb[floor].astype(int)).mean() > 10
