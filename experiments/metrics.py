@@ -56,6 +56,7 @@ def summarize(rows: list[dict]) -> dict:
         "failures": dict(sorted(Counter(r["outcome"] for r in rows if not r["success"]).items())),
         "seconds_per_trial": _stats([r["wall_s"] for r in rows])["mean"],
         "detect_ms": _stats([1000 * r["detect_s"] for r in rows]),
+        "jitter_px": _stats([d for r in rows for d in r.get("jitter_px") or []]),
     }
 
 
@@ -78,6 +79,8 @@ def format_table(summary: dict, title: str) -> str:
         f"| failures | {', '.join(f'{k} {v}' for k, v in s['failures'].items()) or 'none'} |",
         f"| seconds per trial | {_fmt(s['seconds_per_trial'])} |",
         f"| detector latency ms (median) | {_fmt(s['detect_ms']['median'])} |",
+        *([f"| jitter px (median / p95, {s['jitter_px']['n']} frame pairs) | {_fmt(s['jitter_px']['median'])} / "
+           f"{_fmt(s['jitter_px']['p95'])} |"] if s.get("jitter_px", {}).get("n") else []),
         "", "| class | trials | success |", "|---|---|---|",
     ]
     for name, r in s["success_by_class"].items():

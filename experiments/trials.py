@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from controllers.calibration import calibrate
@@ -91,6 +92,8 @@ class TrialRunner:
         else:
             best = candidates[0]
             target = self._intended_part(best, frame, labels)
+            if target is not None:
+                row["jitter_px"] = self._jitter(scene, seen, calibration, best, target, labels)
             label = labels[target] if target is not None else None
             err_px = float(np.hypot(best.u - label.center_uv[0], best.v - label.center_uv[1])) if label else None
             err_mm = 1000 * err_px * label.center_depth / frame.K[0, 0] if label else None
@@ -142,6 +145,41 @@ class TrialRunner:
         row["wall_s"] = time.perf_counter() - t0
         return row
 
+    def _jitter(self, scene, seen, calibration, best, target: int, labels) -> list[float] | None:
+        """Frame-to-frame jitter of the predicted centre of the target part, px (DESIGN.md): over
+        JITTER_FRAMES consecutive 30 Hz frames, |change of the prediction - true motion|.  Only where
+        parts move (a running belt) or the sensor is noisy; the simulation and the sensor's random state
+        are restored afterwards, so the attempt is the one it would have been."""
+        moving = bool(np.linalg.norm(scene.cell.surface_velocity()) > 0)
+        if not (moving or scene.config.sensor.active):
+            return None
+        m, d = scene.model, scene.data
+        state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(m, state_spec))
+        mujoco.mj_getState(m, d, state, state_spec)
+        sensor_state = scene.sensor_rng.bit_generator.state
+        predicted = [np.array([best.u, best.v])]
+        true = [labels[target].center_uv]
+        steps = max(1, int(round(1.0 / 30.0 / m.opt.timestep)))
+        try:
+            for _ in range(JITTER_FRAMES - 1):
+                for _ in range(steps):
+                    mujoco.mj_step(m, d)
+                frame = scene.observe()
+                later = frame if calibration is None else dataclasses.replace(
+                    frame, K=calibration.K, T_world_camera=calibration.T_world_camera)
+                centre = ground_truth(scene, frame, scene.camera)[target].center_uv
+                near = [np.array([c.u, c.v]) for c in self.proposer.propose(later)]
+                near = [p for p in near if np.linalg.norm(p - centre) < JITTER_MATCH_PX]
+                predicted.append(min(near, key=lambda p: np.linalg.norm(p - centre)) if near else None)
+                true.append(centre)
+        finally:
+            mujoco.mj_setState(m, d, state, state_spec)
+            mujoco.mj_forward(m, d)
+            scene.sensor_rng.bit_generator.state = sensor_state
+        return [float(np.linalg.norm((predicted[k] - predicted[k - 1]) - (true[k] - true[k - 1])))
+                for k in range(1, len(true)) if predicted[k] is not None and predicted[k - 1] is not None]
+
     @staticmethod
     def _calibration_shift(candidate, true_frame, grasp, tool: str) -> float | None:
         """How far the grasp lifted with the estimated camera lies from the one the true camera gives, m."""
@@ -169,6 +207,8 @@ class TrialRunner:
         self.scene.close()
 
 
+JITTER_FRAMES = 5  # frames at 30 Hz (the first is the one picked from) where parts move or the sensor is noisy
+JITTER_MATCH_PX = 20.0  # a later frame's candidate within this of the target's centre is its prediction
 CALIBRATION_SHIFT_M = 0.0015  # a failed grasp moved this far by the camera estimate is a CALIBRATION failure
 
 _worker: TrialRunner | None = None
