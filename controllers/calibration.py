@@ -79,14 +79,13 @@ def _detect(rgb: np.ndarray, expected_uv: np.ndarray) -> np.ndarray | None:
 
 def _nominal_camera(scene: Scene) -> np.ndarray:
     """The camera pose by design (no mounting jitter): what the cell's drawings say."""
-    cfg, cell = scene.config, scene.cell
     if scene.camera == WRIST_CAMERA:
         m, d = scene.model, scene.data
         cam = m.camera(WRIST_CAMERA).id
         return camera_pose_from_mujoco(d.cam_xpos[cam], d.cam_xmat[cam])
-    yaw = cell.camera_yaw
-    R_mujoco = Rotation.from_euler("z", yaw).as_matrix()
-    return camera_pose_from_mujoco(np.array([*cell.pick_centre, cell.floor_z + cfg.camera_height]), R_mujoco.ravel())
+    R_mujoco = np.zeros(9)
+    mujoco.mju_quat2Mat(R_mujoco, scene.cell.top_camera_quat())
+    return camera_pose_from_mujoco(scene.cell.top_camera_position(), R_mujoco)
 
 
 def _clear_parts(scene: Scene) -> None:

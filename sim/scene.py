@@ -314,7 +314,7 @@ class Scene:
         if self.tool == "suction":
             _add_suction_needle(spec)
         jit = cfg.randomize
-        cam_pos = np.array([*self.cell.pick_centre, self.cell.floor_z + cfg.camera_height])
+        cam_pos = self.cell.top_camera_position()
         angles = np.zeros(3)
         if jit.camera_mm or jit.camera_deg:
             cam_pos += look_rng.uniform(-1, 1, 3) * jit.camera_mm / 1000

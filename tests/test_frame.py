@@ -21,7 +21,7 @@ def test_depth_of_the_tray_floor_is_right_to_1mm(settled_scene):
     floor = np.array([*settled_scene.cell.pick_centre, settled_scene.cell.floor_z])
     uv, z = project(floor[None], f.K, f.T_world_camera)
     assert abs(z[0] - settled_scene.config.camera_height) < 1e-9
-    # Every empty floor pixel near the centre lies on the plane z = TRAY_FLOOR_Z.
+    # Every empty floor pixel near the centre lies on the tray floor's plane.
     v0, u0 = np.round(uv[0][::-1]).astype(int)
     win = (slice(v0 - 40, v0 + 40), slice(u0 - 40, u0 + 40))
     empty = f.seg[win] < 0

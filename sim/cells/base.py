@@ -83,8 +83,13 @@ class Workcell(abc.ABC):
     def build(self, spec: mujoco.MjSpec) -> None:
         """Add the workcell's geometry (and no camera: the scene adds those) to the spec."""
 
-    def add_top_camera(self, spec: mujoco.MjSpec, pos, yaw_jitter: float = 0.0, tilt=(0.0, 0.0)) -> None:
-        """The fixed eye-to-hand camera looking straight down (then tilted by `tilt` rad about x, y)."""
+    def top_camera_position(self) -> np.ndarray:
+        """(3,) designed position of the fixed camera: camera_height above the pick area's centre, m."""
+        return np.array([*self.pick_centre, self.floor_z + self.config.camera_height])
+
+    def top_camera_quat(self, yaw_jitter: float = 0.0, tilt=(0.0, 0.0)) -> np.ndarray:
+        """(w, x, y, z) MuJoCo orientation of the fixed camera looking straight down along camera_yaw,
+        then tilted by `tilt` rad about its x and y axes."""
         yaw = self.camera_yaw + yaw_jitter
         q = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
         for axis, angle in zip((0, 1), tilt, strict=False):
@@ -93,7 +98,12 @@ class Workcell(abc.ABC):
             out = np.zeros(4)
             mujoco.mju_mulQuat(out, q, r)
             q = out
-        spec.worldbody.add_camera(name=TOP_CAMERA, pos=list(pos), quat=q.tolist(), fovy=self.config.fovy)
+        return q
+
+    def add_top_camera(self, spec: mujoco.MjSpec, pos, yaw_jitter: float = 0.0, tilt=(0.0, 0.0)) -> None:
+        """The fixed eye-to-hand camera at `pos` (world m), oriented as top_camera_quat."""
+        spec.worldbody.add_camera(name=TOP_CAMERA, pos=list(pos), quat=self.top_camera_quat(yaw_jitter, tilt).tolist(),
+                                  fovy=self.config.fovy)
 
     # ---- behaviour ----------------------------------------------------------------
     def holds(self, xy, radius: float) -> bool:

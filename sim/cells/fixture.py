@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 
 from sim.catalog import part_type
-from sim.cells.base import add_open_box, env_geom
+from sim.cells.base import env_geom
 from sim.cells.nests import NestTargets, nest_row
-from sim.cells.tray import TRAY_WALL_HEIGHT, TrayCell
+from sim.cells.tray import TrayCell
 
 PLATE_CENTER = np.array([0.2, -0.40])
 PLATE_TOP_Z = 0.02
@@ -28,8 +28,7 @@ class FixtureCell(NestTargets, TrayCell):
         self.plate_half = (row_len / 2 + 0.01, 0.035)
 
     def build(self, spec) -> None:
-        add_open_box(spec.worldbody, "tray", self.pick_centre, self.config.tray_size, TRAY_WALL_HEIGHT, self.floor_z,
-                     self.floor_z, [0.28, 0.36, 0.46, 1])
+        self.build_tray(spec)
         plate = spec.worldbody.add_body(name="fixture", pos=[*PLATE_CENTER, 0.0])
         env_geom(plate, name="fixture_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
                  size=[*self.plate_half, PLATE_TOP_Z / 2], pos=[0, 0, PLATE_TOP_Z / 2], rgba=[0.55, 0.57, 0.6, 1])

@@ -27,8 +27,11 @@ class TrayCell(DropBoxTarget, Workcell):
         self.pick_centre = np.array([0.45, 0.0])
         self.pick_half = np.array(config.tray_size) / 2
 
-    def build(self, spec) -> None:
+    def build_tray(self, spec) -> None:
         add_open_box(spec.worldbody, "tray", self.pick_centre, self.config.tray_size, TRAY_WALL_HEIGHT, self.floor_z,
                      self.floor_z, [0.28, 0.36, 0.46, 1])
+
+    def build(self, spec) -> None:
+        self.build_tray(spec)
         add_open_box(spec.worldbody, "drop_bin", BIN_CENTER, BIN_SIZE, BIN_WALL_HEIGHT, BIN_FLOOR_Z, BIN_FLOOR_Z,
                      [0.55, 0.33, 0.17, 1])
