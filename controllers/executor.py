@@ -27,7 +27,7 @@ from sim import robot
 from sim.scene import Scene
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
-SUCTION_REACH_M = 0.012  # the needle takes hold of a surface it touches this close to its tip
+SUCTION_REACH_M = 0.032  # the needle takes hold of a surface it touches this close to its tip
 SUCTION_NODES = 4  # the bag's nodes nearest the tip that the suction holds
 SUCTION_CAPACITY_N = 40.0  # the needle gripper lets go beyond this net pull on the held bag, N
 SUCTION_PRESS_M = 0.004  # the needle presses this far past the detected surface
@@ -282,11 +282,11 @@ class GraspExecutor:
         needle = m.geom("needle").id
         by_flex = {p.flex_id: p for p in self.scene.parts if p.deformable}
         best, best_dist = None, SUCTION_REACH_M
-        for k in range(d.ncon):  # the flex the needle touches, nearest the tip first
+        for k in range(d.ncon):  # of the flexes the needle touches, the one touched nearest its tip
             geoms, flexes = d.contact.geom[k], d.contact.flex[k]
             if needle in geoms and any(f in by_flex for f in flexes):
                 dist = float(np.linalg.norm(d.contact.pos[k] - tip))
-                if dist < best_dist + 0.02:
+                if dist < best_dist:
                     best, best_dist = by_flex[int(max(flexes))], dist
         if best is None:
             raise _Abort(Outcome.MISSED, "the needle found no surface to hold")
