@@ -47,6 +47,15 @@ def _proposer_args(args) -> dict:
     return out
 
 
+def _bool_or_number(name: str, value: str) -> bool | float:
+    if value.lower() in ("true", "false"):
+        return value.lower() == "true"
+    try:
+        return float(value)
+    except ValueError:
+        raise ValueError(f"--soe-set {name} expects true, false or a number, got {value!r}") from None
+
+
 def _build_parser() -> argparse.ArgumentParser:
     from detector.proposer import PROPOSERS
     from sim.config import SCENES
@@ -98,8 +107,13 @@ def _build_parser() -> argparse.ArgumentParser:
     ms.add_argument("--repeats", type=int, default=30, help="angles: repeats per angle")
     ms.add_argument("--frames", type=int, default=10, help="depth-repair, segmentation: frames")
     tr = sub.add_parser("train", help="train a YOLO detector on a binpick dataset (CPU, checkpoints, --resume)")
-    tr.add_argument("--model", default="yolov8-n", help="yolov8-n, yolov8-s, yolov8-p2-n, yolov8-p2-s")
-    tr.add_argument("--data", type=Path, required=True, help="dataset folder made by `binpick datagen`")
+    tr.add_argument("--model", default="yolov8-n", help="yolov8-n|s, yolov8-p2-n|s, soe-yolov8-n|s")
+    tr.add_argument("--data", type=Path, nargs="+", required=True,
+                    help="dataset folders made by `binpick datagen` (train splits pooled)")
+    tr.add_argument("--soe-set", dest="soe_sets", action="append", default=[], metavar="NAME=true|false|NUMBER",
+                    help="S0 module switch or parameter for the ablation, e.g. fusion=false (soe-yolov8 only)")
+    tr.add_argument("--pairs", type=int, default=1, help="consecutive-frame pairs per batch where data has them")
+    tr.add_argument("--val-frames", type=int, default=40, help="validation frames per dataset each epoch")
     tr.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, log.csv, training.png")
     tr.add_argument("--epochs", type=int, default=30)
     tr.add_argument("--batch", type=int, default=8)
@@ -226,9 +240,12 @@ def _cmd_train(args) -> int:
     from detector.yolo.train import TrainConfig, train
     from experiments import dataset
 
-    dataset.read_splits(args.data)
-    cfg = TrainConfig(model=args.model, data=str(args.data), out=str(args.out), epochs=args.epochs,
-                      batch=args.batch, crop=args.imgsz, iters=args.iters, seed=args.seed)
+    for root in args.data:
+        dataset.read_splits(root)
+    soe = {k: _bool_or_number(k, v) for k, v in _pairs(args.soe_sets, "--soe-set").items()}
+    cfg = TrainConfig(model=args.model, data=tuple(str(d) for d in args.data), out=str(args.out),
+                      epochs=args.epochs, batch=args.batch, crop=args.imgsz, iters=args.iters, seed=args.seed,
+                      soe=soe, pairs=args.pairs, val_frames=args.val_frames)
     report = train(cfg, resume=args.resume, progress=not args.no_progress)
     last = report["history"][-1] if report["history"] else {}
     print(f"{report['epochs_run']} epochs; last val mAP50 {last.get('map50', float('nan')):.3f}, "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from detector.proposer import make_proposer
+from detector.proposer import describe, make_proposer
 from experiments import dataset, evaluation, plots
 from experiments.results import write_json_atomic, write_text_atomic
 
@@ -61,7 +61,8 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     metrics.update(evaluation.cornell_accuracy(top_rects, gt_rects))
     lat = np.asarray(latencies)
     metrics.update(
-        proposer=proposer_name, data=str(root), split=split, frames=len(ids), detections=len(detections),
+        proposer=proposer_name, **describe(proposer), data=str(root), split=split, frames=len(ids),
+        detections=len(detections),
         center_error_px=float(np.mean(err_px)) if err_px else None,
         center_error_px_median=float(np.median(err_px)) if err_px else None,
         center_error_mm=float(np.mean(err_mm)) if err_mm else None,
@@ -72,7 +73,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         from detector.yolo.profile import profile
 
         H, W = dataset.load_frame(root, ids[0]).shape
-        metrics["network"] = profile(net, H, W)
+        metrics["network"] = profile(net, H, W, backend=getattr(proposer, "backend", "torch"))
     title = f"{proposer_name} on {root.name}/{split}"
     plots.pr_curves(metrics["pr_curve"], out / "pr_curve.png", title)
     plots.ap_by_size(metrics["ap_by_size"], out / "ap_by_size.png", title)

@@ -2,7 +2,10 @@
 
 A trial run folder (summary.json from `binpick trials`) gives a row of the closed-loop
 table and of the failure breakdown; an eval folder (metrics.json from `binpick eval`)
-gives a point of the Pareto plot of small-object AP against latency (S0 Fig. 7a).
+gives a row of the detection table and a point of the Pareto plot of small-object AP
+against latency (S0 Fig. 7a).  soe-yolov8 runs whose weights share a training recipe and
+include models without some modules make the ablation table (S0 Fig. 6a): each variant
+beside the full model of the same recipe.
 """
 
 from __future__ import annotations
@@ -70,7 +73,7 @@ def write_report(dirs: list[Path], out: Path) -> str:
             px, mm = s["center_error_px"], s["center_error_mm"]
             lo, hi = s["success_ci95"]
             jitter = s.get("jitter_px", {}).get("median") if isinstance(s.get("jitter_px"), dict) else None
-            rows.append([s["proposer"], s["setting"], s["trials"], f"{100 * s['success_rate']:.1f}",
+            rows.append([_name(s), s["setting"], s["trials"], f"{100 * s['success_rate']:.1f}",
                          f"{100 * lo:.1f}-{100 * hi:.1f}", f"{_f(px['mean'])} / {_f(px['median'])}",
                          f"{_f(mm['mean'])} / {_f(mm['median'])}", _f(jitter), _f(s["detect_ms"]["median"], 1),
                          _f(s["seconds_per_trial"])])
@@ -78,13 +81,13 @@ def write_report(dirs: list[Path], out: Path) -> str:
                   "|" + "---|" * len(head)] + ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / "closed_loop.csv", head, rows)
         fhead = ["proposer", "scene", *REASONS]
-        frows = [[s["proposer"], s["setting"], *(s["failures"].get(r, 0) for r in REASONS)] for s in trials]
+        frows = [[_name(s), s["setting"], *(s["failures"].get(r, 0) for r in REASONS)] for s in trials]
         lines += ["## Failures by reason", "", "| " + " | ".join(fhead) + " |", "|" + "---|" * len(fhead)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in frows] + [""]
         _csv(out / "failures.csv", fhead, frows)
     if evals:
         head = ["proposer", "data", "mAP50", "mAP50-95", "AP_small", "AP rho<0.01", "recall small", "latency ms"]
-        rows = [[e["proposer"], f"{Path(e['data']).name}/{e['split']}", _f(e["map50"], 3), _f(e["map50_95"], 3),
+        rows = [[_name(e), f"{Path(e['data']).name}/{e['split']}", _f(e["map50"], 3), _f(e["map50_95"], 3),
                  _f(e["ap_small"], 3), _f(e["ap_rho_small"], 3), _f(e["recall_small"], 3),
                  _f(_latency(e), 1)] for e in evals]
         lines += ["## Detection", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -93,7 +96,8 @@ def write_report(dirs: list[Path], out: Path) -> str:
         fig, ax = plt.subplots(figsize=(5, 4), dpi=120)
         for e in evals:
             ax.scatter(_latency(e), e["ap_small"], s=40)
-            ax.annotate(e["proposer"], (_latency(e), e["ap_small"]), textcoords="offset points", xytext=(5, 5))
+            ax.annotate(_name(e), (_latency(e), e["ap_small"]), textcoords="offset points", xytext=(5, 5),
+                        fontsize=7)
         ax.set(xlabel="latency per image, ms (network median where learned)", ylabel="AP_small",
                title="small-object AP vs latency", ylim=(0, 1.05))
         ax.grid(alpha=0.3)
@@ -101,9 +105,46 @@ def write_report(dirs: list[Path], out: Path) -> str:
         fig.savefig(out / "pareto.png")
         plt.close(fig)
         lines += ["![pareto](pareto.png)", ""]
+    lines += _ablation(trials, evals, out)
     text = "\n".join(lines)
     write_text_atomic(out / "report.md", text)
     return text
+
+
+def _name(run: dict) -> str:
+    return run.get("proposer_label", run["proposer"])
+
+
+def _ablation(trials: list[dict], evals: list[dict], out: Path) -> list[str]:
+    """Markdown (and ablation*.csv) of S0's ablation, one table per training recipe."""
+    lines = []
+    recipes = sorted({r.get("proposer_recipe", "-") for r in trials + evals if _name(r).startswith("soe-yolov8")})
+    for k, recipe in enumerate(recipes):
+        runs = [r for r in trials + evals if r.get("proposer_recipe") == recipe and _name(r).startswith("soe-yolov8")]
+        labels = sorted({_name(r) for r in runs}, key=lambda n: ("w/o" in n, n))
+        if len(labels) < 2 or "w/o" in labels[0]:
+            continue  # an ablation needs the full model and at least one variant
+        scenes = sorted({r["setting"] for r in runs if "setting" in r})
+        head = ["model", "mAP50", "mAP50-95", "AP_small", "dAP_small", "recall small", "center px (data)",
+                *(f"success % {s}" for s in scenes), *(f"center px {s}" for s in scenes),
+                *(f"jitter px {s}" for s in scenes)]
+        full_ap = next((e["ap_small"] for e in evals if _name(e) == labels[0] and e in runs), None)
+        rows = []
+        for label in labels:
+            e = next((e for e in runs if e in evals and _name(e) == label), None)
+            t = {r["setting"]: r for r in runs if r in trials and _name(r) == label}
+            ap = e["ap_small"] if e else None
+            jitter = [t[s].get("jitter_px", {}).get("median") if s in t else None for s in scenes]
+            rows.append([label, *(_f(e[m], 3) if e else "-" for m in ("map50", "map50_95", "ap_small")),
+                         _f(ap - full_ap, 3) if ap is not None and full_ap is not None else "-",
+                         _f(e["recall_small"], 3) if e else "-", _f(e["center_error_px"]) if e else "-",
+                         *(f"{100 * t[s]['success_rate']:.1f}" if s in t else "-" for s in scenes),
+                         *(_f(t[s]["center_error_px"]["mean"]) if s in t else "-" for s in scenes),
+                         *(_f(j) for j in jitter)])
+        lines += [f"## Ablation ({recipe})", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
+        _csv(out / f"ablation{'' if k == 0 else k}.csv", head, rows)
+    return lines
 
 
 def _latency(e: dict) -> float:

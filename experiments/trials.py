@@ -23,7 +23,7 @@ from controllers.executor import GraspExecutor
 from controllers.ik import ArmIK
 from controllers.outcome import Outcome
 from detector.lifting import lift
-from detector.proposer import make_proposer
+from detector.proposer import describe, make_proposer
 from experiments import results
 from experiments.metrics import format_table, summarize
 from experiments.video import TrialVideo
@@ -280,7 +280,8 @@ def write_summary(out: Path, spec: TrialSpec, trials: int) -> dict:
     rows = sorted((r for r in results.read_rows(out / "attempts.jsonl") if r["trial"] < trials),
                   key=lambda r: r["trial"])
     summary = summarize(rows)
-    summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed)
+    summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed,
+                   **describe(make_proposer(spec.proposer, **spec.proposer_args)))
     results.write_json_atomic(out / "summary.json", summary)
     table = format_table(summary, f"{spec.scene} / {spec.proposer} (seed {spec.seed})")
     results.write_text_atomic(out / "summary.md", table)

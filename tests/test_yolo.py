@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -124,7 +126,7 @@ def test_soe_variant_trains_with_grasp_targets():
                 centers=torch.tensor([[[22.0, 20], [67, 68]], [[25.0, 50], [0, 0]]]),
                 small=torch.tensor([[1.0, 0.0], [1.0, 0.0]]))
     maps = model(x, t.small_prior())
-    assert all(m.shape[1] == 4 * cfg.reg_max + cfg.num_classes + 3 for m in maps)
+    assert cfg.aux_channels == 3 and all(m.shape[1] == 4 * cfg.reg_max + cfg.num_classes + 3 for m in maps)
     opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
     first = None
     for _ in range(30):
@@ -136,23 +138,62 @@ def test_soe_variant_trains_with_grasp_targets():
     assert {"bd", "grasp"} <= set(parts) and float(loss.detach()) < 0.5 * first
     model.eval()
     d = detect(model, (np.random.default_rng(0).random((96, 96, 3)) * 255).astype(np.uint8), conf=0.0)
-    assert d.centers is not None and d.centers.shape == (len(d.scores), 2)
+    assert d.centers.shape == (len(d.scores), 2)
     assert np.all(d.reliability >= cfg.soe.min_boundary_reliability)
 
 
-@pytest.mark.parametrize("switch", ["fusion", "boundary_attention", "scale_calibration", "grasp_head"])
+MODULE_SWITCHES = ["p2", "fusion", "boundary_attention", "scale_calibration", "reliability_head", "grasp_refinement"]
+
+
+@pytest.mark.parametrize("switch", MODULE_SWITCHES)
 def test_each_ablation_switch_removes_its_module(switch):
     from detector.yolo.config import SOEConfig
 
-    full = count_parameters(Detector(ModelConfig(variant="soe-yolov8")))
-    off = {switch: False, **({"scale_aware_assign": False} if switch == "grasp_head" else {})}
-    ablated = count_parameters(Detector(ModelConfig(variant="soe-yolov8", soe=SOEConfig(**off))))
-    assert ablated < full
+    full = Detector(ModelConfig(variant="soe-yolov8"))
+    off = {switch: False, **({"scale_aware_assign": False} if switch == "reliability_head" else {})}
+    ablated = Detector(ModelConfig(variant="soe-yolov8", soe=SOEConfig(**off)))
+    assert count_parameters(ablated) != count_parameters(full)
+    assert ablated.cfg.label == f"soe-yolov8-n w/o {', '.join(off)}"
+    if switch == "p2":
+        assert ablated.cfg.strides == (8, 16, 32) and len(ablated(torch.rand(1, 3, 64, 64))) == 3
     p2 = count_parameters(Detector(ModelConfig(variant="yolov8-p2")))
-    assert p2 < full  # without every enhancement it is the plain P2 model
-    none = SOEConfig(fusion=False, boundary_attention=False, scale_calibration=False, grasp_head=False,
-                     scale_aware_assign=False)
+    assert p2 < count_parameters(full)  # without every enhancement it is the plain P2 model
+    none = SOEConfig(**{k: False for k in MODULE_SWITCHES if k != "p2"}, scale_aware_assign=False)
     assert count_parameters(Detector(ModelConfig(variant="soe-yolov8", soe=none))) == p2
+    with pytest.raises(ValueError, match="needs reliability_head"):
+        SOEConfig(reliability_head=False)
+
+
+def test_light_p2_head_is_narrower_only_at_stride_4():
+    light, full = (Detector(ModelConfig(variant="yolov8-p2", light_p2_head=b)) for b in (True, False))
+    width = [seq[0].conv.out_channels for seq in light.head.loc]
+    assert width == [32, 64, 64, 64] and [seq[0].conv.out_channels for seq in full.head.loc] == [64] * 4
+    assert count_parameters(light) < count_parameters(full)
+
+
+def test_consistency_loss_is_zero_for_predictions_that_follow_the_motion():
+    """L_cons (eq. 13) on a pair of frames: zero where frame t's prediction moved by the true
+    motion is frame t+1's, positive where it is not, and relaxed for large motion."""
+    from detector.yolo.assigner import Assignment
+
+    A = 4
+    h = torch.zeros(2, A, 6)
+    h[0, 0] = torch.tensor([10.0, 10, 30, 30, 20, 20])
+    h[1, 1] = torch.tensor([15.0, 10, 35, 30, 25, 20])  # moved 5 px in u
+    a = Assignment(boxes=torch.zeros(2, A, 4), scores=torch.zeros(2, A, 1), foreground=torch.zeros(2, A, dtype=bool),
+                   gt_index=torch.zeros(2, A, dtype=torch.long))
+    a.scores[0, 0], a.scores[1, 1] = 1.0, 1.0
+    a.foreground[0, 0], a.foreground[1, 1] = True, True
+    t = Targets(labels=torch.zeros(2, 1, dtype=torch.long),
+                boxes=torch.tensor([[[10.0, 10, 30, 30]], [[15.0, 10, 35, 30]]]),
+                valid=torch.ones(2, 1, dtype=bool), centers=torch.tensor([[[20.0, 20]], [[25.0, 20]]]),
+                instance=torch.tensor([[7], [7]]), pairs=torch.tensor([[0, 1]]))
+    assert float(DetectionLoss._consistency(h, a, t, kappa=0.05)) == pytest.approx(0.0, abs=1e-6)
+    h[1, 1, 4] += 2.0  # the grasp centre flickers 2 px
+    assert float(DetectionLoss._consistency(h, a, t, kappa=0.0)) == pytest.approx(2.0 / 20)
+    assert float(DetectionLoss._consistency(h, a, t, kappa=0.05)) == pytest.approx(2.0 / 20 * np.exp(-0.25))
+    other = Targets(**{**t.__dict__, "instance": torch.tensor([[7], [8]])})  # different parts: no term
+    assert float(DetectionLoss._consistency(h, a, other, kappa=0.05)) == 0.0
 
 
 def test_scale_aware_assignment_prefers_small_objects_with_boundary_evidence():
@@ -181,10 +222,15 @@ def test_train_checkpoints_and_resumes(tmp_path):
              data, progress=False)
     cfg = TrainConfig(model="yolov8-n", data=str(data), out=str(tmp_path / "run"), epochs=1, batch=2, crop=64,
                       iters=2, val_frames=1)
+    with pytest.raises(ValueError, match="unknown soe option 'fuson'; valid:"):
+        TrainConfig(model="soe-yolov8-n", data=str(data), out="x", soe={"fuson": False})
+    with pytest.raises(ValueError, match="belong to the soe-yolov8 variant"):
+        TrainConfig(model="yolov8-n", data=str(data), out="x", soe={"fusion": False})
     first = train(cfg, progress=False)
     assert first["epochs_run"] == 1 and (tmp_path / "run" / "last.pt").exists()
     assert (tmp_path / "run" / "log.csv").read_text().startswith("epoch,lr,box,cls,dfl")
-    assert load_weights(tmp_path / "run" / "best.pt").cfg.name == "yolov8-n"
+    trained = load_weights(tmp_path / "run" / "best.pt").cfg
+    assert trained.name == "yolov8-n" and set(trained.class_ids) <= {0, 1, 2}  # the classes bin-v0 labels
     with pytest.raises(ValueError, match="--resume"):
         train(cfg, progress=False)
     again = train(cfg, resume=True, progress=False)  # nothing left to do: the history comes back
@@ -199,12 +245,12 @@ def test_crops_mosaics_and_flips_keep_boxes_on_their_parts(tmp_path):
     data = tmp_path / "data"
     generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=6, width=320, height=240), frames=3, seed=2),
              data, progress=False)
-    samples = DetectionSamples(data, "train", crop=128, mosaic=0.5, seed=0)
+    samples = DetectionSamples([data], "train", (0, 1, 2), crop=128, mosaic=0.5, seed=0)
     seen = 0
     for _ in range(20):
         img, labels, objects = samples.sample()
         assert img.shape == (3, 128, 128) and len(labels) == len(objects)
-        for x0, y0, x1, y1, u, v, small in objects.tolist():
+        for x0, y0, x1, y1, u, v, small, _instance in objects.tolist():
             assert 0 <= x0 < x1 <= 128 and 0 <= y0 < y1 <= 128 and small in (0.0, 1.0)
             assert x0 - 3 <= u <= x1 + 3 and y0 - 3 <= v <= y1 + 3  # the grasp centre moves with its box
             patch = img[:, int(y0):int(y1), int(x0):int(x1)]
@@ -212,4 +258,48 @@ def test_crops_mosaics_and_flips_keep_boxes_on_their_parts(tmp_path):
             seen += 1
     assert seen > 10
     with pytest.raises(ValueError, match="smaller --imgsz"):
-        DetectionSamples(data, "train", crop=320)
+        DetectionSamples([data], "train", (0, 1, 2), crop=320)
+    assert not samples.has_pairs  # single-frame sequences
+
+
+def test_pairs_of_consecutive_frames_share_the_window(tmp_path):
+    from detector.yolo.data import DetectionSamples
+    from experiments.datagen import DatagenSpec, generate
+    from sim.config import scene_config
+
+    data = tmp_path / "conveyor"
+    config = dataclasses.replace(scene_config("conveyor-v0"), width=320, height=240, belt_speed=0.2)
+    generate(DatagenSpec(scene="conveyor-v0", scene_config=config,
+                         frames=6, sequence_length=3, seed=3, split_ratios=(1, 0, 0)), data, progress=False)
+    samples = DetectionSamples([data], "train", tuple(range(9)), crop=128, mosaic=0.0, seed=0)
+    assert samples.has_pairs
+    images, t = samples.batch(4, pairs=1)
+    assert images.shape == (4, 3, 128, 128) and t.pairs.tolist() == [[2, 3]]
+    moved = []
+    for g in range(t.labels.shape[1]):
+        if t.valid[2, g]:
+            j = torch.nonzero((t.instance[3] == t.instance[2, g]) & t.valid[3]).flatten()
+            if len(j):
+                moved.append(float((t.centers[3, j[0]] - t.centers[2, g]).norm()))
+    assert moved and max(moved) < 15  # the same part, a frame later, a few px along the belt
+
+
+def test_onnx_backend_matches_torch_and_detects_alike():
+    from detector.yolo.onnx_backend import OnnxDetector, runner
+
+    torch.manual_seed(0)
+    model = Detector(ModelConfig(variant="soe-yolov8", num_classes=2, class_ids=(4, 7))).eval()
+    x = torch.rand(1, 3, 64, 96)
+    ort = OnnxDetector(model, threads=1)
+    with torch.no_grad():
+        for ours, theirs in zip(model(x), ort(x), strict=True):
+            assert ours.shape == theirs.shape and torch.allclose(ours, theirs, atol=1e-3)
+    image = (np.random.default_rng(0).random((64, 96, 3)) * 255).astype(np.uint8)
+    plain = Detector(ModelConfig(variant="yolov8-p2", num_classes=2, class_ids=(4, 7))).eval()  # no reliability gate
+    a, b = detect(plain, image, conf=0.0), detect(OnnxDetector(plain, threads=1), image, conf=0.0)
+    assert len(a.scores) and np.allclose(a.scores, b.scores, atol=1e-3)
+    assert set(a.classes) <= {4, 7}  # global class ids, not output indices
+    with pytest.raises(ValueError, match="multiples of 32"):
+        ort(torch.rand(1, 3, 50, 64))
+    with pytest.raises(ValueError, match="valid: torch, onnx"):
+        runner(model, "tensorrt")

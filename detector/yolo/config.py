@@ -14,38 +14,56 @@ MAX_CHANNELS = 1024
 class SOEConfig:
     """The small-object enhancements of S0, each switchable for the ablation.
 
-    fusion: receptive-field balanced fusion of P2-P5 into the stride-4 map (eq. 5).
+    p2: the stride-4 detection branch (off: the enhancement acts on P3 and heads stay on P3-P5).
+    fusion: receptive-field balanced fusion of P2-P5 into the finest map (eq. 5).
     boundary_attention: Sobel-gradient boundary gate R_b = R (1 + lambda_b B) (eqs. 6-7).
     scale_calibration: channel calibration C_s (eq. 8).
-    grasp_head: boundary-reliability and grasp-centre-correction outputs (eqs. 9, 11) and their
-        losses.  scale_aware_assign: S = p^a IoU^b (1 + mu z)(1 + nu B) (eq. 10).
+    reliability_head: the boundary-reliability output e_i (eq. 9), its loss L_bd and the
+        rejection of candidates below `min_boundary_reliability`.
+    grasp_refinement: the grasp-centre correction (eq. 11) and its loss L_grasp.
+    scale_aware_assign: S = p^a IoU^b (1 + mu z)(1 + nu B) (eq. 10) and the small-object
+        weight (1 + lambda_1 z) of the box terms (L_small).
+    consistency: L_cons (eq. 13) on consecutive frames, where the training data has sequences.
+    kappa: 1/px, the motion relaxation exp(-kappa |m_t|) of L_cons.
     """
 
+    p2: bool = True
     fusion: bool = True
     boundary_attention: bool = True
     scale_calibration: bool = True
-    grasp_head: bool = True
+    reliability_head: bool = True
+    grasp_refinement: bool = True
     scale_aware_assign: bool = True
+    consistency: bool = True
     lambda_b: float = 0.35
     mu: float = 0.45
     nu: float = 0.30
+    kappa: float = 0.05
     min_boundary_reliability: float = 0.42
 
     def __post_init__(self) -> None:
-        if self.scale_aware_assign and not self.grasp_head:
-            raise ValueError("scale_aware_assign reads the boundary reliability: it needs grasp_head")
+        if self.scale_aware_assign and not self.reliability_head:
+            raise ValueError("scale_aware_assign reads the boundary reliability: it needs reliability_head")
+        if not (0 <= self.lambda_b and 0 <= self.mu and 0 <= self.nu and 0 <= self.kappa
+                and 0 <= self.min_boundary_reliability < 1):
+            raise ValueError("lambda_b, mu, nu and kappa must be >= 0 and min_boundary_reliability in [0, 1)")
 
 
 @dataclass(frozen=True, kw_only=True)
 class ModelConfig:
     """variant: "yolov8" (heads on P3-P5), "yolov8-p2" (an extra stride-4 head) or
     "soe-yolov8" (S0: the P2 head with the enhancements of `soe`).  scale: "n" or "s".
-    num_classes: detected classes.  reg_max: DFL bins per box side."""
+    num_classes: detected classes.  class_ids: the global class id (sim.classes) of each
+    output class, in order (default 0 .. num_classes - 1).  reg_max: DFL bins per box side.
+    light_p2_head: the stride-4 head's towers are as wide as the P2 map (32 channels at n)
+        instead of YOLOv8's 64 for every level: a 160x120 map makes the head's width its cost."""
 
     variant: str = "yolov8"
     scale: str = "n"
     num_classes: int = 3
+    class_ids: tuple[int, ...] | None = None
     reg_max: int = 16
+    light_p2_head: bool = True
     soe: SOEConfig | None = None
 
     def __post_init__(self) -> None:
@@ -55,6 +73,11 @@ class ModelConfig:
             raise ValueError(f"unknown scale {self.scale!r}; valid: {', '.join(SCALES)}")
         if self.num_classes < 1 or self.reg_max < 2:
             raise ValueError("num_classes must be >= 1 and reg_max >= 2")
+        if self.class_ids is None:
+            object.__setattr__(self, "class_ids", tuple(range(self.num_classes)))
+        object.__setattr__(self, "class_ids", tuple(int(c) for c in self.class_ids))
+        if len(self.class_ids) != self.num_classes or len(set(self.class_ids)) != self.num_classes:
+            raise ValueError(f"class_ids must name {self.num_classes} distinct classes, got {self.class_ids}")
         if self.variant == "soe-yolov8" and self.soe is None:
             object.__setattr__(self, "soe", SOEConfig())
         if self.variant != "soe-yolov8" and self.soe is not None:
@@ -65,16 +88,34 @@ class ModelConfig:
         return f"{self.variant}-{self.scale}"
 
     @property
+    def label(self) -> str:
+        """The name, plus the S0 modules switched off ("soe-yolov8-n w/o fusion, p2")."""
+        if self.soe is None:
+            return self.name
+        off = [f.name for f in dataclasses.fields(SOEConfig)
+               if f.type in (bool, "bool") and not getattr(self.soe, f.name)]
+        return f"{self.name} w/o {', '.join(off)}" if off else self.name
+
+    @property
     def has_p2(self) -> bool:
-        return self.variant in ("yolov8-p2", "soe-yolov8")
+        return self.variant == "yolov8-p2" or (self.soe is not None and self.soe.p2)
 
     @property
     def strides(self) -> tuple[int, ...]:
         return (4, 8, 16, 32) if self.has_p2 else (8, 16, 32)
 
     @property
-    def grasp_head(self) -> bool:
-        return self.soe is not None and self.soe.grasp_head
+    def reliability_head(self) -> bool:
+        return self.soe is not None and self.soe.reliability_head
+
+    @property
+    def grasp_refinement(self) -> bool:
+        return self.soe is not None and self.soe.grasp_refinement
+
+    @property
+    def aux_channels(self) -> int:
+        """Extra head outputs: the boundary-reliability logit, then the grasp correction (du, dv)."""
+        return int(self.reliability_head) + 2 * int(self.grasp_refinement)
 
     def channels(self, c: int) -> int:
         """Width-scaled channel count (multiple of 8)."""

@@ -7,19 +7,21 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from detector.yolo.model import Detector, anchor_points, decode_boxes, flatten
+from detector.yolo.model import Detector, anchor_points, decode_boxes, flatten, split_aux
+from detector.yolo.onnx_backend import OnnxDetector
 
 
 @dataclass(frozen=True)
 class Detections:
-    """boxes (N, 4) px x0, y0, x1, y1; scores (N,); classes (N,) int; best first.  With a grasp
-    head: centers (N, 2) grasp centres px (box centre + correction, eq. 11) and reliability (N,)."""
+    """boxes (N, 4) px x0, y0, x1, y1; scores (N,); classes (N,) global class ids; best first; centers (N, 2)
+    grasp centres px (the box centre, plus the learned correction of S0 eq. 11 where the model
+    has one); reliability (N,) S0's boundary reliability (1 where the model has none)."""
 
     boxes: np.ndarray
     scores: np.ndarray
     classes: np.ndarray
-    centers: np.ndarray | None = None
-    reliability: np.ndarray | None = None
+    centers: np.ndarray
+    reliability: np.ndarray
 
 
 def nms(boxes: torch.Tensor, scores: torch.Tensor, iou: float) -> torch.Tensor:
@@ -42,9 +44,10 @@ def nms(boxes: torch.Tensor, scores: torch.Tensor, iou: float) -> torch.Tensor:
 
 
 @torch.no_grad()
-def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: float = 0.6,
+def detect(model: Detector | OnnxDetector, image_rgb: np.ndarray, conf: float = 0.25, iou: float = 0.6,
            max_det: int = 300) -> Detections:
-    """Detect on one (H, W, 3) uint8 RGB image (H, W padded up to multiples of 32)."""
+    """Detect on one (H, W, 3) uint8 RGB image (H, W padded up to multiples of 32), the network
+    run by the torch model or its ONNX Runtime session."""
     if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
         raise ValueError(f"image must be (H, W, 3) uint8, got {image_rgb.shape} {image_rgb.dtype}")
     H, W = image_rgb.shape[:2]
@@ -58,24 +61,27 @@ def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: floa
     boxes = decode_boxes(dist, points, strides)[0]
     scores, classes = logits[0].sigmoid().max(-1)
     keep = scores > conf
-    extra = None
-    if aux is not None:  # reliability and grasp centre per anchor; weak boundaries are rejected (S0)
-        reliability = aux[0, :, 0].sigmoid()
-        centers = (boxes[:, :2] + boxes[:, 2:]) / 2 + aux[0, :, 1:3] * strides
+    reliability, correction = split_aux(aux, model.cfg)
+    centers = (boxes[:, :2] + boxes[:, 2:]) / 2
+    if correction is not None:  # S0 eq. 11: the grasp centre is the box centre plus a learned correction
+        centers = centers + correction[0] * strides
+    if reliability is not None:  # weak boundaries are rejected (S0)
+        reliability = reliability[0].sigmoid()
         keep &= reliability >= model.cfg.soe.min_boundary_reliability
-        extra = torch.cat([centers, reliability[:, None]], 1)[keep]
+    else:
+        reliability = torch.ones_like(scores)
+    extra = torch.cat([centers, reliability[:, None]], 1)[keep]
     boxes, scores, classes = boxes[keep], scores[keep], classes[keep]
     boxes[:, [0, 2]] = boxes[:, [0, 2]].clamp(0, W)
     boxes[:, [1, 3]] = boxes[:, [1, 3]].clamp(0, H)
     if len(scores) > 3000:
         top = scores.topk(3000).indices
         boxes, scores, classes = boxes[top], scores[top], classes[top]
-        extra = extra[top] if extra is not None else None
+        extra = extra[top]
     if len(scores) == 0:
-        empty = np.zeros((0, 2), np.float32) if aux is not None else None
-        return Detections(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, int), empty,
-                          np.zeros(0, np.float32) if aux is not None else None)
+        return Detections(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, int),
+                          np.zeros((0, 2), np.float32), np.zeros(0, np.float32))
     kept = nms(boxes + classes[:, None].float() * 4096.0, scores, iou)[:max_det]  # offset: NMS per class
-    return Detections(boxes[kept].numpy(), scores[kept].numpy(), classes[kept].numpy().astype(int),
-                      extra[kept, :2].numpy() if extra is not None else None,
-                      extra[kept, 2].numpy() if extra is not None else None)
+    global_ids = np.asarray(model.cfg.class_ids, dtype=int)
+    return Detections(boxes[kept].numpy(), scores[kept].numpy(), global_ids[classes[kept].numpy()],
+                      extra[kept, :2].numpy(), extra[kept, 2].numpy())

@@ -12,8 +12,6 @@ from detector.yolo.config import ModelConfig
 from detector.yolo.layers import SPPF, C2f, Conv
 from detector.yolo.soe import SmallObjectEnhancer
 
-AUX_CHANNELS = 3  # boundary reliability logit, grasp-centre correction du, dv
-
 
 class Backbone(nn.Module):
     def __init__(self, cfg: ModelConfig) -> None:
@@ -67,36 +65,35 @@ class Neck(nn.Module):
 
 
 class DetectHead(nn.Module):
-    """Decoupled head per level: box distribution (4 * reg_max) and class logits (num_classes);
-    with the grasp head also boundary reliability (1 logit) and grasp-centre correction
-    (2, in stride units) from a branch of their own (S0 eq. 9)."""
+    """Decoupled head per level: a localization tower whose last 1x1 conv gives the box
+    distribution (4 * reg_max) and, for S0, the boundary-reliability logit and the grasp-centre
+    correction (du, dv in stride units; eqs. 9, 11), and a class tower (num_classes logits).
+    Output per level: (B, 4 * reg_max + num_classes + aux, H / s, W / s)."""
 
     def __init__(self, cfg: ModelConfig, channels: list[int]) -> None:
         super().__init__()
-        nc, reg = cfg.num_classes, cfg.reg_max
-        c2 = max(16, channels[0] // 4, 4 * reg)
+        nc, reg, aux = cfg.num_classes, cfg.reg_max, cfg.aux_channels
+        self.reg_channels = 4 * reg
+        wide = max(16, channels[0] // 4, 4 * reg)  # YOLOv8's localization width, every level
         c3 = max(channels[0], min(nc, 100))
-        self.box = nn.ModuleList(nn.Sequential(Conv(c, c2, 3), Conv(c2, c2, 3), nn.Conv2d(c2, 4 * reg, 1))
-                                 for c in channels)
-        self.cls = nn.ModuleList(nn.Sequential(Conv(c, c3, 3), Conv(c3, c3, 3), nn.Conv2d(c3, nc, 1))
-                                 for c in channels)
-        self.aux = None
-        if cfg.grasp_head:
-            self.aux = nn.ModuleList(nn.Sequential(Conv(c, c2, 3), Conv(c2, c2, 3), nn.Conv2d(c2, AUX_CHANNELS, 1))
-                                     for c in channels)
-            for a, s in zip(self.aux, cfg.strides, strict=True):  # reliability starts low, like the classes
-                a[-1].bias.data[:] = 0.0
-                a[-1].bias.data[0] = math.log(5 / (640 / s) ** 2)
-        for b in self.box:
-            b[-1].bias.data[:] = 1.0
-        for c, s in zip(self.cls, cfg.strides, strict=True):  # prior: ~5 objects in a 640 image
-            c[-1].bias.data[:] = math.log(5 / nc / (640 / s) ** 2)
+        self.loc, self.cls = nn.ModuleList(), nn.ModuleList()
+        for c, s in zip(channels, cfg.strides, strict=True):
+            c2 = max(16, c) if s == 4 and cfg.light_p2_head else wide
+            self.loc.append(nn.Sequential(Conv(c, c2, 3), Conv(c2, c2, 3), nn.Conv2d(c2, 4 * reg + aux, 1)))
+            self.cls.append(nn.Sequential(Conv(c, c3, 3), Conv(c3, c3, 3), nn.Conv2d(c3, nc, 1)))
+            bias = self.loc[-1][-1].bias.data
+            bias[:] = 0.0
+            bias[:4 * reg] = 1.0
+            if cfg.reliability_head:  # reliability starts low, like the classes
+                bias[4 * reg] = math.log(5 / (640 / s) ** 2)
+            self.cls[-1][-1].bias.data[:] = math.log(5 / nc / (640 / s) ** 2)  # prior: ~5 objects per 640 image
 
     def forward(self, feats: list[torch.Tensor]) -> list[torch.Tensor]:
-        if self.aux is None:
-            return [torch.cat([b(f), c(f)], 1) for f, b, c in zip(feats, self.box, self.cls, strict=True)]
-        return [torch.cat([b(f), c(f), a(f)], 1)
-                for f, b, c, a in zip(feats, self.box, self.cls, self.aux, strict=True)]
+        out = []
+        for f, loc, cls in zip(feats, self.loc, self.cls, strict=True):
+            box_aux = loc(f)
+            out.append(torch.cat([box_aux[:, :self.reg_channels], cls(f), box_aux[:, self.reg_channels:]], 1))
+        return out
 
 
 class Detector(nn.Module):
@@ -112,14 +109,23 @@ class Detector(nn.Module):
 
     def forward(self, images: torch.Tensor, small_prior: torch.Tensor | None = None) -> list[torch.Tensor]:
         """small_prior: the batch's share of small objects (S0 eq. 8, training only)."""
-        if images.ndim != 4 or images.shape[1] != 3 or not images.is_floating_point():
-            raise ValueError(f"images must be float (B, 3, H, W), got {tuple(images.shape)} {images.dtype}")
-        if images.shape[2] % 32 or images.shape[3] % 32:
-            raise ValueError(f"image height and width must be multiples of 32, got {tuple(images.shape[2:])}")
+        check_images(images)
+        return self.maps(images, small_prior)
+
+    def maps(self, images: torch.Tensor, small_prior: torch.Tensor | None = None) -> list[torch.Tensor]:
+        """forward() without the input checks (what the ONNX export traces)."""
         feats = self.neck(self.backbone(images))
         if self.enhancer is not None:
             feats = self.enhancer(feats, small_prior)
         return self.head(feats)
+
+
+def check_images(images: torch.Tensor) -> None:
+    """A clear error for anything but float (B, 3, H, W) with H and W multiples of 32."""
+    if images.ndim != 4 or images.shape[1] != 3 or not images.is_floating_point():
+        raise ValueError(f"images must be float (B, 3, H, W), got {tuple(images.shape)} {images.dtype}")
+    if images.shape[2] % 32 or images.shape[3] % 32:
+        raise ValueError(f"image height and width must be multiples of 32, got {tuple(images.shape[2:])}")
 
 
 def anchor_points(maps: list[torch.Tensor], strides) -> tuple[torch.Tensor, torch.Tensor]:
@@ -135,13 +141,14 @@ def anchor_points(maps: list[torch.Tensor], strides) -> tuple[torch.Tensor, torc
 
 
 def flatten(maps: list[torch.Tensor], cfg: ModelConfig) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-    """Box distributions (B, A, 4, reg_max), class logits (B, A, num_classes) and, with the
-    grasp head, (B, A, 3): boundary-reliability logit, grasp correction (du, dv) in strides."""
+    """Box distributions (B, A, 4, reg_max), class logits (B, A, num_classes) and, for S0,
+    (B, A, cfg.aux_channels): the boundary-reliability logit, then the grasp correction (du, dv)
+    in strides (None without either)."""
     b = maps[0].shape[0]
     x = torch.cat([m.reshape(b, m.shape[1], -1) for m in maps], 2).permute(0, 2, 1)
-    sizes = (4 * cfg.reg_max, cfg.num_classes) + ((AUX_CHANNELS,) if cfg.grasp_head else ())
-    parts = x.split(sizes, 2)
-    return parts[0].reshape(b, -1, 4, cfg.reg_max), parts[1], parts[2] if cfg.grasp_head else None
+    sizes = (4 * cfg.reg_max, cfg.num_classes, cfg.aux_channels)
+    box, cls, aux = x.split(sizes, 2)
+    return box.reshape(b, -1, 4, cfg.reg_max), cls, aux if cfg.aux_channels else None
 
 
 def decode_boxes(box_dist: torch.Tensor, points: torch.Tensor, strides: torch.Tensor) -> torch.Tensor:
@@ -153,3 +160,12 @@ def decode_boxes(box_dist: torch.Tensor, points: torch.Tensor, strides: torch.Te
 
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
+
+
+def split_aux(aux: torch.Tensor | None, cfg: ModelConfig) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+    """(B, A, aux) -> boundary-reliability logit (B, A) and grasp correction (B, A, 2) in strides,
+    each None where the config has no such output."""
+    if aux is None:
+        return None, None
+    k = int(cfg.reliability_head)
+    return (aux[..., 0] if k else None), (aux[..., k:k + 2] if cfg.grasp_refinement else None)

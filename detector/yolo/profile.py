@@ -9,23 +9,27 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from detector.yolo.model import Detector, count_parameters
+from detector.yolo.onnx_backend import runner
 
 
 @torch.no_grad()
-def profile(model: Detector, height: int = 480, width: int = 640, runs: int = 100, warmup: int = 5) -> dict:
+def profile(model: Detector, height: int = 480, width: int = 640, runs: int = 100, warmup: int = 5,
+            backend: str = "torch") -> dict:
     """params, GFLOPs of one forward pass (a multiply-add counts 2), and the median and p95
-    wall time of `runs` forward passes at batch 1, ms (the network alone, no decoding)."""
+    wall time of `runs` forward passes at batch 1, ms (the network alone, no decoding), run by
+    the backend ("torch" or "onnx": ONNX Runtime)."""
     model.eval()
     x = torch.rand(1, 3, -(-height // 32) * 32, -(-width // 32) * 32)
     with FlopCounterMode(display=False) as counter:
         model(x)
+    net = runner(model, backend)
     for _ in range(warmup):
-        model(x)
+        net(x)
     times = []
     for _ in range(runs):
         t = time.perf_counter()
-        model(x)
+        net(x)
         times.append(1000 * (time.perf_counter() - t))
     return {"params": count_parameters(model), "gflops": counter.get_total_flops() / 1e9,
             "latency_ms_median": float(np.median(times)), "latency_ms_p95": float(np.percentile(times, 95)),
-            "threads": torch.get_num_threads(), "input": [int(x.shape[2]), int(x.shape[3])]}
+            "threads": torch.get_num_threads(), "input": [int(x.shape[2]), int(x.shape[3])], "backend": backend}

@@ -15,6 +15,7 @@ import numpy as np
 from detector.candidates import GraspCandidate
 from detector.classical_proposer import mask_grasp, support_heights
 from detector.yolo.infer import detect
+from detector.yolo.onnx_backend import runner
 from detector.yolo.weights import WEIGHTS_DIR, load_weights
 from sim.camera import Frame
 
@@ -22,28 +23,35 @@ MIN_PART_HEIGHT = 0.0007  # m above the support plane
 
 
 class YOLOProposer:
-    def __init__(self, *, model: str, weights: str | None = None, conf: float = 0.25, iou: float = 0.6) -> None:
+    """weights: a weights file (default: the shipped one for `model`).  backend: "torch" or
+    "onnx" (ONNX Runtime, the `onnx` extra).  conf, iou: score threshold and NMS IoU."""
+
+    def __init__(self, *, model: str, weights: str | None = None, conf: float = 0.25, iou: float = 0.6,
+                 backend: str = "torch") -> None:
         path = Path(weights) if weights else WEIGHTS_DIR / f"{model}.pt"
         self.net = load_weights(path)
         if self.net.cfg.name != model:
             raise ValueError(f"{path} holds a {self.net.cfg.name} model, not {model}")
-        self.name, self.conf, self.iou = model, conf, iou
+        self.runner = runner(self.net, backend)
+        self.name, self.conf, self.iou, self.backend = model, conf, iou, backend
+        self.label = self.net.cfg.label + (" [onnx]" if backend == "onnx" else "")
+        train = self.net.weights_extra.get("train_config", {})
+        self.recipe = (f"{train['epochs']} epochs" + (f" x {train['iters']} iters" if train.get("iters") else "")
+                       if train else "-")
 
     def reset(self, scene) -> None:
         pass
 
     def propose(self, frame: Frame) -> list[GraspCandidate]:
-        dets = detect(self.net, frame.rgb, conf=self.conf, iou=self.iou)
+        dets = detect(self.runner, frame.rgb, conf=self.conf, iou=self.iou)
         if len(dets.scores) == 0:
             return []
         height = support_heights(frame)
         fg = height > MIN_PART_HEIGHT
         out = []
-        n = len(dets.scores)
-        centers = dets.centers if dets.centers is not None else [None] * n
-        reliability = dets.reliability if dets.reliability is not None else np.ones(n)
-        for box, score, cls, centre, rel in zip(dets.boxes, dets.scores, dets.classes, centers, reliability,
-                                                strict=True):
+        learned_centre = self.net.cfg.grasp_refinement
+        for box, score, cls, centre, rel in zip(dets.boxes, dets.scores, dets.classes, dets.centers,
+                                                dets.reliability, strict=True):
             x0, y0, x1, y1 = (int(round(b)) for b in box)
             inside = np.zeros_like(fg)
             inside[max(y0, 0):y1, max(x0, 0):x1] = fg[max(y0, 0):y1, max(x0, 0):x1]
@@ -54,7 +62,7 @@ class YOLOProposer:
             if mask.sum() < 3:
                 continue
             g = mask_grasp(frame, height, mask)
-            u, v = (float(centre[0]), float(centre[1])) if centre is not None else (g.u, g.v)  # S0 eq. 11
+            u, v = (float(centre[0]), float(centre[1])) if learned_centre else (g.u, g.v)  # S0 eq. 11
             out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
                                       score=float(score) * (1.0 if g.clearance > -0.002 else 0.2),
                                       confidence=float(score), boundary_quality=float(rel),

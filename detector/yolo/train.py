@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from detector.yolo.config import ModelConfig
-from detector.yolo.data import DetectionSamples
+from detector.yolo.config import ModelConfig, SOEConfig
+from detector.yolo.data import DetectionSamples, dataset_class_ids
 from detector.yolo.infer import detect
 from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
@@ -27,12 +27,16 @@ from experiments.evaluation import coco_metrics
 
 @dataclass(frozen=True, kw_only=True)
 class TrainConfig:
-    """model: e.g. "yolov8-n".  crop: training crop size, px.  iters: batches per epoch
-    (None: one pass over the train frames).  patience: epochs without a better fitness."""
+    """model: e.g. "yolov8-n".  data: dataset folders (their train splits are pooled, their
+    val splits validate).  soe: SOEConfig fields to change (the ablation), soe-yolov8 only.
+    crop: training crop size, px.  iters: batches per epoch (None: one pass over the train
+    frames).  pairs: consecutive-frame pairs per batch where the data has sequences (the
+    images of L_cons; every model sees them).  patience: epochs without a better fitness."""
 
     model: str
-    data: str
+    data: tuple[str, ...]
     out: str
+    soe: dict = dataclasses.field(default_factory=dict)
     epochs: int = 30
     batch: int = 8
     crop: int = 320
@@ -43,14 +47,29 @@ class TrainConfig:
     weight_decay: float = 5e-4
     warmup_epochs: float = 1.0
     mosaic: float = 0.5
+    pairs: int = 1
     patience: int = 10
     val_frames: int = 40
     seed: int = 0
 
     def __post_init__(self) -> None:
-        ModelConfig.from_name(self.model)
+        object.__setattr__(self, "data", tuple(str(d) for d in ([self.data] if isinstance(self.data, str)
+                                                                else self.data)))
+        self.model_config(num_classes=1)
         if self.epochs < 1 or self.batch < 1 or self.crop < 64 or self.crop % 32:
             raise ValueError("epochs and batch must be >= 1 and crop a multiple of 32 (>= 64)")
+        if not 0 <= 2 * self.pairs <= self.batch:
+            raise ValueError(f"pairs must be 0 .. batch / 2, got {self.pairs}")
+
+    def model_config(self, **kw) -> ModelConfig:
+        """The model this run trains; a bad soe option names the valid ones."""
+        if not self.soe:
+            return ModelConfig.from_name(self.model, **kw)
+        valid = {f.name for f in dataclasses.fields(SOEConfig)}
+        unknown = set(self.soe) - valid
+        if unknown:
+            raise ValueError(f"unknown soe option {sorted(unknown)[0]!r}; valid: {', '.join(sorted(valid))}")
+        return ModelConfig.from_name(self.model, soe=SOEConfig(**self.soe), **kw)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -63,35 +82,42 @@ def _param_groups(model: torch.nn.Module, weight_decay: float):
     return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
 
 
-def validate(model: Detector, root: Path, split: str, limit: int) -> dict:
-    ids = dataset.split_ids(root, split)[:limit]
-    gt = json.loads((root / "coco" / f"{split}.json").read_text())
-    keep = {im["id"] for im in gt["images"] if im["frame"] in set(ids)}
-    gt = {**gt, "images": [im for im in gt["images"] if im["id"] in keep],
-          "annotations": [a for a in gt["annotations"] if a["image_id"] in keep]}
-    image_of = {im["frame"]: im["id"] for im in gt["images"]}
-    dets = []
-    for fid in ids:
-        frame = dataset.load_frame(root, fid)
-        d = detect(model, frame.rgb, conf=0.001)
-        for box, score, cls in zip(d.boxes, d.scores, d.classes, strict=True):
-            dets.append({"image_id": image_of[fid], "category_id": int(cls) + 1, "score": float(score),
-                         "bbox": [float(box[0]), float(box[1]), float(box[2] - box[0]), float(box[3] - box[1])]})
+def validate(model: Detector, roots: list[Path], split: str, limit: int) -> dict:
+    """COCO metrics of the model on the first `limit` frames of the split, pooled over the datasets."""
+    images, annotations, dets = [], [], []
+    for root in roots:
+        ids = set(dataset.split_ids(root, split)[:limit])
+        gt = json.loads((root / "coco" / f"{split}.json").read_text())
+        renumber = {im["id"]: len(images) + k + 1 for k, im in enumerate(i for i in gt["images"] if i["frame"] in ids)}
+        for im in gt["images"]:
+            if im["id"] in renumber:
+                images.append({**im, "id": renumber[im["id"]]})
+                frame = dataset.load_frame(root, im["frame"])
+                d = detect(model, frame.rgb, conf=0.001)
+                for box, score, cls in zip(d.boxes, d.scores, d.classes, strict=True):
+                    dets.append({"image_id": renumber[im["id"]], "category_id": int(cls) + 1, "score": float(score),
+                                 "bbox": [float(box[0]), float(box[1]), float(box[2] - box[0]),
+                                          float(box[3] - box[1])]})
+        annotations += [{**a, "id": len(annotations) + k + 1, "image_id": renumber[a["image_id"]]}
+                        for k, a in enumerate(a for a in gt["annotations"] if a["image_id"] in renumber)]
+    gt = {**gt, "images": images, "annotations": annotations}
     m = coco_metrics(gt, dets)
     return {k: m[k] for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small")}
 
 
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
-    out, root = Path(cfg.out), Path(cfg.data)
+    out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     out.mkdir(parents=True, exist_ok=True)
     last = out / "last.pt"
     torch.manual_seed(cfg.seed)
-    model_cfg = ModelConfig.from_name(cfg.model, num_classes=len(dataset.coco_categories()))
+    class_ids = dataset_class_ids(roots)
+    model_cfg = cfg.model_config(num_classes=len(class_ids), class_ids=class_ids)
     model = Detector(model_cfg)
     opt = torch.optim.SGD(_param_groups(model, cfg.weight_decay), lr=cfg.lr0, momentum=cfg.momentum, nesterov=True)
-    samples = DetectionSamples(root, "train", crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed)
-    if not dataset.split_ids(root, "val"):
-        raise dataset.DatasetError(f"{root} has no validation frames; make more frames or change --splits")
+    samples = DetectionSamples(roots, "train", class_ids, crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed)
+    for root in roots:
+        if not dataset.split_ids(root, "val"):
+            raise dataset.DatasetError(f"{root} has no validation frames; make more frames or change --splits")
     iters = cfg.iters or max(1, math.ceil(len(samples) / cfg.batch))
     start, best, stale, history = 0, -1.0, 0, []
     if last.exists():
@@ -126,7 +152,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 lr *= (step + 1) / warmup
             for g in opt.param_groups:
                 g["lr"] = lr
-            images, targets = samples.batch(cfg.batch)
+            images, targets = samples.batch(cfg.batch, cfg.pairs)
             loss, parts = loss_fn(model(images, targets.small_prior()), targets)
             opt.zero_grad()
             loss.backward()
@@ -139,7 +165,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 bar.update(1)
         if bar:
             bar.close()
-        metrics = validate(model, root, "val", cfg.val_frames)
+        metrics = validate(model, roots, "val", cfg.val_frames)
         fitness = 0.1 * metrics["map50"] + 0.9 * metrics["map50_95"]
         row = {"epoch": epoch + 1, "lr": lr, **sums, **metrics, "seconds": time.perf_counter() - t0}
         history.append(row)
@@ -166,7 +192,7 @@ def _write_log(out: Path, history: list[dict]) -> None:
 
     epochs = [h["epoch"] for h in history]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for k in ("box", "cls", "dfl", "bd", "grasp"):
+    for k in ("box", "cls", "dfl", "bd", "grasp", "cons"):
         if k in history[0]:
             axes[0].plot(epochs, [h[k] for h in history], label=k)
     axes[0].set(xlabel="epoch", ylabel="train loss", title="losses")

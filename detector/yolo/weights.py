@@ -32,9 +32,10 @@ def load_weights(path: Path) -> Detector:
         raise ValueError(f"{path} is not a readable weights file ({type(e).__name__})") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise ValueError(f"{path} is not a binpick detector weights file (format {FORMAT})")
-    model = Detector(ModelConfig.from_dict(blob["config"]))
     try:
+        model = Detector(ModelConfig.from_dict(blob["config"]))
         model.load_state_dict(blob["state_dict"])
-    except RuntimeError as e:
+    except (RuntimeError, TypeError, ValueError) as e:
         raise ValueError(f"{path} does not fit its own config: {str(e).splitlines()[0]}") from None
+    model.weights_extra = blob.get("extra", {})  # how it was trained: epoch, metrics, train_config
     return model.eval()
