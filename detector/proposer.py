@@ -52,10 +52,10 @@ PROPOSERS: dict[str, Callable[..., Proposer]] = {
 
 
 def describe(proposer: Proposer) -> dict:
-    """How a report names a proposer: its label (a learned model's variant, the modules it
-    lacks, the backend) and, for trained models, the training recipe of its weights."""
+    """How a report names a proposer: its label (a learned model's variant and the modules it
+    lacks), the network's backend and, for trained models, the training recipe of its weights."""
     return {"proposer_label": getattr(proposer, "label", proposer.name),
-            "proposer_recipe": getattr(proposer, "recipe", "-")}
+            "proposer_backend": getattr(proposer, "backend", "-"), "proposer_recipe": getattr(proposer, "recipe", "-")}
 
 
 def make_proposer(name: str, **kwargs) -> Proposer:

@@ -143,6 +143,9 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", type=Path, default=Path("bench"), help="report folder")
     b.add_argument("--trials", type=int, default=10, help="bin-v0 trials per worker setting")
     b.add_argument("--scene-trials", type=int, default=3, help="oracle trials per scene for seconds per trial")
+    b.add_argument("--detectors", action="store_true",
+                   help="instead: size and batch-1 CPU latency of every detector variant, torch and ONNX Runtime")
+    b.add_argument("--runs", type=int, default=100, help="--detectors: timed runs per model (median reported)")
     return p
 
 
@@ -315,6 +318,13 @@ def _cmd_render(args) -> int:
 def _cmd_bench(args) -> int:
     from experiments.bench import run_bench
 
+    if args.detectors:
+        from experiments.detector_bench import bench_detectors
+
+        if args.runs < 1:
+            raise ValueError(f"--runs must be >= 1, got {args.runs}")
+        print(bench_detectors(args.out, runs=args.runs)["markdown"])
+        return 0
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
     if args.scene_trials < 1:

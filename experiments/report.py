@@ -86,10 +86,12 @@ def write_report(dirs: list[Path], out: Path) -> str:
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in frows] + [""]
         _csv(out / "failures.csv", fhead, frows)
     if evals:
-        head = ["proposer", "data", "mAP50", "mAP50-95", "AP_small", "AP rho<0.01", "recall small", "latency ms"]
+        head = ["proposer", "data", "mAP50", "mAP50-95", "AP_small", "AP rho<0.01", "recall small",
+                "center px (mean/median)", "latency ms", "backend"]
         rows = [[_name(e), f"{Path(e['data']).name}/{e['split']}", _f(e["map50"], 3), _f(e["map50_95"], 3),
                  _f(e["ap_small"], 3), _f(e["ap_rho_small"], 3), _f(e["recall_small"], 3),
-                 _f(_latency(e), 1)] for e in evals]
+                 f"{_f(e['center_error_px'])} / {_f(e.get('center_error_px_median'))}", _f(_latency(e), 1),
+                 e.get("proposer_backend", "-")] for e in evals]
         lines += ["## Detection", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / "detection.csv", head, rows)

@@ -303,3 +303,25 @@ def test_onnx_backend_matches_torch_and_detects_alike():
         ort(torch.rand(1, 3, 50, 64))
     with pytest.raises(ValueError, match="valid: torch, onnx"):
         runner(model, "tensorrt")
+
+
+def test_report_puts_ablated_models_beside_the_full_one(tmp_path):
+    from detector.yolo.config import SOEConfig
+    from experiments.datagen import DatagenSpec, generate
+    from experiments.eval_run import evaluate
+    from experiments.report import write_report
+    from sim.config import SceneConfig
+
+    data = tmp_path / "data"
+    generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=3, width=128, height=96), frames=2, seed=1,
+                         split_ratios=(0, 0, 1)), data, progress=False)
+    recipe = {"train_config": {"epochs": 3, "iters": 5}}
+    for name, soe in (("full", SOEConfig()), ("nofusion", SOEConfig(fusion=False))):
+        torch.manual_seed(0)
+        save_weights(Detector(ModelConfig(variant="soe-yolov8", soe=soe)), tmp_path / f"{name}.pt", recipe)
+        evaluate("soe-yolov8-n", data, "test", tmp_path / f"ev-{name}", {"weights": str(tmp_path / f"{name}.pt")})
+    text = write_report([tmp_path / "ev-nofusion", tmp_path / "ev-full"], tmp_path / "rep")
+    table = text.split("## Ablation (3 epochs x 5 iters)")[1]
+    rows = [line for line in table.splitlines() if line.startswith("| soe")]
+    assert [r.split(" | ")[0] for r in rows] == ["| soe-yolov8-n", "| soe-yolov8-n w/o fusion"]
+    assert (tmp_path / "rep" / "ablation.csv").is_file()

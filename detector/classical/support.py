@@ -41,13 +41,17 @@ def fit_support_plane(frame: Frame, samples: int = 3000, iterations: int = 100, 
 
 
 def height_map(frame: Frame, plane: tuple[np.ndarray, float]) -> np.ndarray:
-    """(H, W) float height of every pixel's surface above the plane, m (NaN without depth)."""
+    """(H, W) float height of every pixel's surface above the plane, m (NaN without depth).
+
+    With p_world = R z ray(u, v) + t: height = z (R^T n . ray) + (n . t + d), one multiply-add
+    per pixel."""
     H, W = frame.shape
-    vv, uu = np.mgrid[0:H, 0:W]
+    K, R, t = frame.K, frame.T_world_camera[:3, :3], frame.T_world_camera[:3, 3]
+    n, d = plane
+    n_cam = R.T @ n
+    along_u = n_cam[0] * (np.arange(W) - K[0, 2]) / K[0, 0]
+    along_v = n_cam[1] * (np.arange(H) - K[1, 2]) / K[1, 1]
+    slope = along_v[:, None] + along_u[None, :] + n_cam[2]  # (R^T n) . ray per pixel
     depth = frame.depth.astype(np.float64)
     ok = np.isfinite(depth) & (depth > 0)
-    out = np.full((H, W), np.nan)
-    pts = backproject(np.column_stack([uu[ok], vv[ok]]), depth[ok], frame.K, frame.T_world_camera)
-    n, d = plane
-    out[ok] = pts @ n + d
-    return out
+    return np.where(ok, depth * slope + (float(n @ t) + d), np.nan)

@@ -34,7 +34,7 @@ class YOLOProposer:
             raise ValueError(f"{path} holds a {self.net.cfg.name} model, not {model}")
         self.runner = runner(self.net, backend)
         self.name, self.conf, self.iou, self.backend = model, conf, iou, backend
-        self.label = self.net.cfg.label + (" [onnx]" if backend == "onnx" else "")
+        self.label = self.net.cfg.label
         train = self.net.weights_extra.get("train_config", {})
         self.recipe = (f"{train['epochs']} epochs" + (f" x {train['iters']} iters" if train.get("iters") else "")
                        if train else "-")
