@@ -128,7 +128,7 @@ def _ablation(trials: list[dict], evals: list[dict], out: Path) -> list[str]:
             continue  # an ablation needs the full model and at least one variant
         scenes = sorted({r["setting"] for r in runs if "setting" in r})
         head = ["model", "mAP50", "mAP50-95", "AP_small", "dAP_small", "recall small", "center px (data)",
-                *(f"success % {s}" for s in scenes), *(f"center px {s}" for s in scenes),
+                *(f"success % (trials) {s}" for s in scenes), *(f"center px {s}" for s in scenes),
                 *(f"jitter px {s}" for s in scenes)]
         full_ap = next((e["ap_small"] for e in evals if _name(e) == labels[0] and e in runs), None)
         rows = []
@@ -140,7 +140,7 @@ def _ablation(trials: list[dict], evals: list[dict], out: Path) -> list[str]:
             rows.append([label, *(_f(e[m], 3) if e else "-" for m in ("map50", "map50_95", "ap_small")),
                          _f(ap - full_ap, 3) if ap is not None and full_ap is not None else "-",
                          _f(e["recall_small"], 3) if e else "-", _f(e["center_error_px"]) if e else "-",
-                         *(f"{100 * t[s]['success_rate']:.1f}" if s in t else "-" for s in scenes),
+                         *(f"{100 * t[s]['success_rate']:.1f} ({t[s]['trials']})" if s in t else "-" for s in scenes),
                          *(_f(t[s]["center_error_px"]["mean"]) if s in t else "-" for s in scenes),
                          *(_f(j) for j in jitter)])
         lines += [f"## Ablation ({recipe})", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]

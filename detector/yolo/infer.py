@@ -45,9 +45,10 @@ def nms(boxes: torch.Tensor, scores: torch.Tensor, iou: float) -> torch.Tensor:
 
 @torch.no_grad()
 def detect(model: Detector | OnnxDetector, image_rgb: np.ndarray, conf: float = 0.25, iou: float = 0.6,
-           max_det: int = 300) -> Detections:
+           max_det: int = 300, min_reliability: float | None = None) -> Detections:
     """Detect on one (H, W, 3) uint8 RGB image (H, W padded up to multiples of 32), the network
-    run by the torch model or its ONNX Runtime session."""
+    run by the torch model or its ONNX Runtime session.  min_reliability: S0's rejection of
+    weak boundaries (default: the model config's 0.42)."""
     if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
         raise ValueError(f"image must be (H, W, 3) uint8, got {image_rgb.shape} {image_rgb.dtype}")
     H, W = image_rgb.shape[:2]
@@ -67,7 +68,8 @@ def detect(model: Detector | OnnxDetector, image_rgb: np.ndarray, conf: float = 
         centers = centers + correction[0] * strides
     if reliability is not None:  # weak boundaries are rejected (S0)
         reliability = reliability[0].sigmoid()
-        keep &= reliability >= model.cfg.soe.min_boundary_reliability
+        gate = model.cfg.soe.min_boundary_reliability if min_reliability is None else min_reliability
+        keep &= reliability >= gate
     else:
         reliability = torch.ones_like(scores)
     extra = torch.cat([centers, reliability[:, None]], 1)[keep]

@@ -24,17 +24,21 @@ MIN_PART_HEIGHT = 0.0007  # m above the support plane
 
 class YOLOProposer:
     """weights: a weights file (default: the shipped one for `model`).  backend: "torch" or
-    "onnx" (ONNX Runtime, the `onnx` extra).  conf, iou: score threshold and NMS IoU."""
+    "onnx" (ONNX Runtime, the `onnx` extra).  conf, iou: score threshold and NMS IoU.
+    min_reliability: S0's boundary-reliability gate (default: the model's, 0.42)."""
 
     def __init__(self, *, model: str, weights: str | None = None, conf: float = 0.25, iou: float = 0.6,
-                 backend: str = "torch") -> None:
+                 backend: str = "torch", min_reliability: float | None = None) -> None:
+        if min_reliability is not None and not 0 <= min_reliability < 1:
+            raise ValueError(f"min_reliability must be in [0, 1), got {min_reliability}")
         path = Path(weights) if weights else WEIGHTS_DIR / f"{model}.pt"
         self.net = load_weights(path)
         if self.net.cfg.name != model:
             raise ValueError(f"{path} holds a {self.net.cfg.name} model, not {model}")
         self.runner = runner(self.net, backend)
         self.name, self.conf, self.iou, self.backend = model, conf, iou, backend
-        self.label = self.net.cfg.label
+        self.min_reliability = min_reliability
+        self.label = self.net.cfg.label + (f" (gate {min_reliability:g})" if min_reliability is not None else "")
         train = self.net.weights_extra.get("train_config", {})
         self.recipe = (f"{train['epochs']} epochs" + (f" x {train['iters']} iters" if train.get("iters") else "")
                        if train else "-")
@@ -43,7 +47,7 @@ class YOLOProposer:
         pass
 
     def propose(self, frame: Frame) -> list[GraspCandidate]:
-        dets = detect(self.runner, frame.rgb, conf=self.conf, iou=self.iou)
+        dets = detect(self.runner, frame.rgb, conf=self.conf, iou=self.iou, min_reliability=self.min_reliability)
         if len(dets.scores) == 0:
             return []
         height = support_heights(frame)
