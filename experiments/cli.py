@@ -243,12 +243,12 @@ def _cmd_train(args) -> int:
     from detector.yolo.train import TrainConfig, train
     from experiments import dataset
 
-    for root in args.data:
-        dataset.read_splits(root)
     soe = {k: _bool_or_number(k, v) for k, v in _pairs(args.soe_sets, "--soe-set").items()}
     cfg = TrainConfig(model=args.model, data=tuple(str(d) for d in args.data), out=str(args.out),
                       epochs=args.epochs, batch=args.batch, crop=args.imgsz, iters=args.iters, seed=args.seed,
                       soe=soe, pairs=args.pairs, val_frames=args.val_frames)
+    for root in args.data:
+        dataset.read_splits(root)
     report = train(cfg, resume=args.resume, progress=not args.no_progress)
     last = report["history"][-1] if report["history"] else {}
     print(f"{report['epochs_run']} epochs; last val mAP50 {last.get('map50', float('nan')):.3f}, "

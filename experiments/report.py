@@ -95,22 +95,31 @@ def write_report(dirs: list[Path], out: Path) -> str:
         lines += ["## Detection", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / "detection.csv", head, rows)
-        fig, ax = plt.subplots(figsize=(5, 4), dpi=120)
-        for e in evals:
-            ax.scatter(_latency(e), e["ap_small"], s=40)
-            ax.annotate(_name(e), (_latency(e), e["ap_small"]), textcoords="offset points", xytext=(5, 5),
-                        fontsize=7)
-        ax.set(xlabel="latency per image, ms (network median where learned)", ylabel="AP_small",
-               title="small-object AP vs latency", ylim=(0, 1.05))
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / "pareto.png")
-        plt.close(fig)
+        _pareto([e for e in evals if "w/o" not in _name(e)], out / "pareto.png")
         lines += ["![pareto](pareto.png)", ""]
     lines += _ablation(trials, evals, out)
     text = "\n".join(lines)
     write_text_atomic(out / "report.md", text)
     return text
+
+
+def _pareto(evals: list[dict], path: Path) -> None:
+    """S0 Fig. 7a: AP_small against latency, one panel per dataset (ablation variants left out)."""
+    datasets = sorted({f"{Path(e['data']).name}/{e['split']}" for e in evals})
+    fig, axes = plt.subplots(1, max(1, len(datasets)), figsize=(4.2 * max(1, len(datasets)), 3.8), dpi=120,
+                             squeeze=False)
+    for ax, data in zip(axes[0], datasets, strict=False):
+        for e in (e for e in evals if f"{Path(e['data']).name}/{e['split']}" == data):
+            if e["ap_small"] is None:
+                continue
+            ax.scatter(_latency(e), e["ap_small"], s=40)
+            ax.annotate(_name(e), (_latency(e), e["ap_small"]), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.set(xlabel="latency, ms (network median where learned)", ylabel="AP_small", title=data)
+        ax.grid(alpha=0.3)
+    fig.suptitle("small-object AP vs latency")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def _name(run: dict) -> str:

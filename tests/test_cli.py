@@ -16,6 +16,13 @@ from experiments.cli import main
         (["trials", "--trials", "0"], "--trials"),
         (["trials", "--out", "/proc/binpick-cannot-write"], ""),
         (["nope"], "invalid choice"),
+        (["train", "--model", "soe-yolov8-n", "--data", "d", "--out", "o", "--soe-set", "fusion=maybe"],
+         "expects true, false or a number"),
+        (["train", "--model", "yolov8-n", "--data", "d", "--out", "o", "--soe-set", "fusion=false"],
+         "belong to the soe-yolov8 variant"),
+        (["train", "--model", "soe-yolov8-n", "--data", "d", "--out", "o", "--soe-set", "p3=false"],
+         "valid: boundary_attention"),
+        (["trials", "--proposer", "yolov8-n", "--proposer-set", "backend=tpu"], "valid: torch, onnx"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
