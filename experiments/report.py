@@ -58,7 +58,7 @@ def _load(dirs: list[Path]) -> tuple[list[dict], list[dict]]:
 
 
 def _f(x, digits=2) -> str:
-    return "-" if x is None else f"{x:.{digits}f}"
+    return "-" if x is None or x != x else f"{x:.{digits}f}"  # x != x: NaN
 
 
 def write_report(dirs: list[Path], out: Path) -> str:
@@ -95,6 +95,14 @@ def write_report(dirs: list[Path], out: Path) -> str:
         lines += ["## Detection", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / "detection.csv", head, rows)
+        bins = sorted(evals[0]["ap_by_size"], key=lambda b: float(b.lstrip(">").split("-")[0]))
+        shead = ["proposer", "data", *(f"AP50 {b} px (n)" for b in bins)]
+        srows = [[_name(e), f"{Path(e['data']).name}/{e['split']}",
+                  *(f"{_f(e['ap_by_size'][b]['ap50'], 3)} ({e['ap_by_size'][b]['count']})" for b in bins)]
+                 for e in evals]
+        lines += ["## AP50 by object size (sqrt of the box area)", "", "| " + " | ".join(shead) + " |",
+                  "|" + "---|" * len(shead)] + ["| " + " | ".join(map(str, r)) + " |" for r in srows] + [""]
+        _csv(out / "ap_by_size.csv", shead, srows)
         _pareto([e for e in evals if "w/o" not in _name(e)], out / "pareto.png")
         lines += ["![pareto](pareto.png)", ""]
     lines += _ablation(trials, evals, out)

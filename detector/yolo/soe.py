@@ -36,11 +36,11 @@ class SmallObjectEnhancer(nn.Module):
 
     def forward(self, feats: list[torch.Tensor], small_prior: torch.Tensor | None = None) -> list[torch.Tensor]:
         r = feats[0]
-        if self.soe.fusion:
+        if self.soe.fusion:  # sum_k w_k Up(psi_k(F_k)), upsampled coarse to fine: one full-size add per level
             w = self.alpha.softmax(0)
-            size = r.shape[2:]
-            r = sum(w[k] * F.interpolate(a(f), size=size, mode="nearest") if k else w[k] * a(f)
-                    for k, (a, f) in enumerate(zip(self.align, feats, strict=True)))
+            r = w[-1] * self.align[-1](feats[-1])
+            for k in range(len(feats) - 2, -1, -1):
+                r = F.interpolate(r, size=feats[k].shape[2:], mode="nearest") + w[k] * self.align[k](feats[k])
         if self.soe.boundary_attention:
             grads = F.conv2d(r, self.sobel, padding=1, groups=r.shape[1])  # (B, 2C, H, W): d/dx, d/dy per channel
             gx, gy = grads[:, 0::2], grads[:, 1::2]
