@@ -143,24 +143,31 @@ def _ablation(trials: list[dict], evals: list[dict], out: Path) -> list[str]:
         labels = sorted({_name(r) for r in runs}, key=lambda n: ("w/o" in n, n))
         if len(labels) < 2 or "w/o" in labels[0]:
             continue  # an ablation needs the full model and at least one variant
-        scenes = sorted({r["setting"] for r in runs if "setting" in r})
+        scenes = sorted({r["setting"] for r in runs if "setting" in r and _name(r) != labels[0]})  # a variant ran
+        data_of = {id(e): f"{Path(e['data']).name}/{e['split']}" for e in runs if e in evals}
+        full_data = {data_of[id(e)] for e in runs if e in evals and _name(e) == labels[0]}
+        data = max(sorted(full_data), key=lambda d: sum(v == d for v in data_of.values()), default=None)
+        runs = [r for r in runs if r not in evals or data_of[id(r)] == data]  # detection: one dataset
+        moving = [s for s in scenes if any(isinstance(r.get("jitter_px"), dict) and r["setting"] == s
+                                           for r in runs if "setting" in r)]
         head = ["model", "mAP50", "mAP50-95", "AP_small", "dAP_small", "recall small", "center px (data)",
                 *(f"success % (trials) {s}" for s in scenes), *(f"center px {s}" for s in scenes),
-                *(f"jitter px {s}" for s in scenes)]
+                *(f"jitter px {s}" for s in moving)]
         full_ap = next((e["ap_small"] for e in evals if _name(e) == labels[0] and e in runs), None)
         rows = []
         for label in labels:
             e = next((e for e in runs if e in evals and _name(e) == label), None)
             t = {r["setting"]: r for r in runs if r in trials and _name(r) == label}
             ap = e["ap_small"] if e else None
-            jitter = [t[s].get("jitter_px", {}).get("median") if s in t else None for s in scenes]
+            jitter = [t[s].get("jitter_px", {}).get("median") if s in t else None for s in moving]
             rows.append([label, *(_f(e[m], 3) if e else "-" for m in ("map50", "map50_95", "ap_small")),
                          _f(ap - full_ap, 3) if ap is not None and full_ap is not None else "-",
                          _f(e["recall_small"], 3) if e else "-", _f(e["center_error_px"]) if e else "-",
                          *(f"{100 * t[s]['success_rate']:.1f} ({t[s]['trials']})" if s in t else "-" for s in scenes),
                          *(_f(t[s]["center_error_px"]["mean"]) if s in t else "-" for s in scenes),
                          *(_f(j) for j in jitter)])
-        lines += [f"## Ablation ({recipe})", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += [f"## Ablation ({recipe}; detection on {data or '-'})", "", "| " + " | ".join(head) + " |",
+                  "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / f"ablation{'' if k == 0 else k}.csv", head, rows)
     return lines

@@ -321,7 +321,7 @@ def test_report_puts_ablated_models_beside_the_full_one(tmp_path):
         save_weights(Detector(ModelConfig(variant="soe-yolov8", soe=soe)), tmp_path / f"{name}.pt", recipe)
         evaluate("soe-yolov8-n", data, "test", tmp_path / f"ev-{name}", {"weights": str(tmp_path / f"{name}.pt")})
     text = write_report([tmp_path / "ev-nofusion", tmp_path / "ev-full"], tmp_path / "rep")
-    table = text.split("## Ablation (3 epochs x 5 iters)")[1]
+    table = text.split("## Ablation (3 epochs x 5 iters; detection on data/test)")[1]
     rows = [line for line in table.splitlines() if line.startswith("| soe")]
     assert [r.split(" | ")[0] for r in rows] == ["| soe-yolov8-n", "| soe-yolov8-n w/o fusion"]
     assert (tmp_path / "rep" / "ablation.csv").is_file()
