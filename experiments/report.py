@@ -148,8 +148,8 @@ def _ablation(trials: list[dict], evals: list[dict], out: Path) -> list[str]:
         full_data = {data_of[id(e)] for e in runs if e in evals and _name(e) == labels[0]}
         data = max(sorted(full_data), key=lambda d: sum(v == d for v in data_of.values()), default=None)
         runs = [r for r in runs if r not in evals or data_of[id(r)] == data]  # detection: one dataset
-        moving = [s for s in scenes if any(isinstance(r.get("jitter_px"), dict) and r["setting"] == s
-                                           for r in runs if "setting" in r)]
+        moving = [s for s in scenes if any(r.get("setting") == s and isinstance(r.get("jitter_px"), dict)
+                                           and r["jitter_px"].get("median") is not None for r in runs)]
         head = ["model", "mAP50", "mAP50-95", "AP_small", "dAP_small", "recall small", "center px (data)",
                 *(f"success % (trials) {s}" for s in scenes), *(f"center px {s}" for s in scenes),
                 *(f"jitter px {s}" for s in moving)]
