@@ -58,8 +58,9 @@ class DetectionSamples:
                 index_of[fid] = len(self.images)
                 self.images.append(img[..., ::-1].copy())
                 self.labels.append(np.array([local[lab["class_id"]] for lab in labs], dtype=np.int64))
-                self.objects.append(np.array([[*lab["box"], *lab["center_uv"], lab["area_ratio"] < SMALL_AREA_RATIO,
-                                               lab["instance"]] for lab in labs], np.float32).reshape(-1, 8))
+                rows = [[*lab["box"], *lab["center_uv"], lab["area_ratio"] < SMALL_AREA_RATIO, lab["instance"]]
+                        for lab in labs]
+                self.objects.append(np.array(rows, np.float32).reshape(-1, OBJECT_COLUMNS))
             for fid in index_of:  # the next frame of the same sequence, 1/30 s later
                 seq, k = fid.rsplit("_", 1)
                 self.next_frame.append(index_of.get(dataset.frame_id(int(seq), int(k) + 1), -1))
@@ -103,7 +104,8 @@ class DetectionSamples:
         kept = (clipped[:, 2] - clipped[:, 0]) * (clipped[:, 3] - clipped[:, 1]) >= MIN_KEPT_FRACTION * area
         return out, labels[kept], clipped[kept]
 
-    def _flip(self, img: np.ndarray, objects: np.ndarray, flip_u: bool, flip_v: bool):
+    @staticmethod
+    def _flip(img: np.ndarray, objects: np.ndarray, flip_u: bool, flip_v: bool):
         S = img.shape[0]
         if flip_u:  # mirror u: x -> S - x for box corners (swapped) and centre
             img = img[:, ::-1]
@@ -132,7 +134,7 @@ class DetectionSamples:
                 canvas[oy:oy + half, ox:ox + half] = img
                 labels.append(lab)
                 objects.append(obj + np.array([ox, oy, ox, oy, ox, oy, 0, 0], np.float32))
-            img, labels, objects = canvas, np.concatenate(labels), np.concatenate(objects).reshape(-1, 8)
+            img, labels, objects = canvas, np.concatenate(labels), np.concatenate(objects).reshape(-1, OBJECT_COLUMNS)
         else:
             img, labels, objects = self._crop(int(self.rng.integers(len(self))), S)
         img, objects = self._flip(img, objects, self.rng.random() < 0.5, self.rng.random() < 0.5)
