@@ -88,16 +88,14 @@ def validate(model: Detector, roots: list[Path], split: str, limit: int) -> dict
     for root in roots:
         ids = set(dataset.split_ids(root, split)[:limit])
         gt = json.loads((root / "coco" / f"{split}.json").read_text())
-        renumber = {im["id"]: len(images) + k + 1 for k, im in enumerate(i for i in gt["images"] if i["frame"] in ids)}
-        for im in gt["images"]:
-            if im["id"] in renumber:
-                images.append({**im, "id": renumber[im["id"]]})
-                frame = dataset.load_frame(root, im["frame"])
-                d = detect(model, frame.rgb, conf=0.001)
-                for box, score, cls in zip(d.boxes, d.scores, d.classes, strict=True):
-                    dets.append({"image_id": renumber[im["id"]], "category_id": int(cls) + 1, "score": float(score),
-                                 "bbox": [float(box[0]), float(box[1]), float(box[2] - box[0]),
-                                          float(box[3] - box[1])]})
+        chosen = [im for im in gt["images"] if im["frame"] in ids]
+        renumber = {im["id"]: len(images) + k + 1 for k, im in enumerate(chosen)}  # unique over the datasets
+        for im in chosen:
+            images.append({**im, "id": renumber[im["id"]]})
+            d = detect(model, dataset.load_frame(root, im["frame"]).rgb, conf=0.001)
+            for box, score, cls in zip(d.boxes, d.scores, d.classes, strict=True):
+                dets.append({"image_id": renumber[im["id"]], "category_id": int(cls) + 1, "score": float(score),
+                             "bbox": [float(box[0]), float(box[1]), float(box[2] - box[0]), float(box[3] - box[1])]})
         annotations += [{**a, "id": len(annotations) + k + 1, "image_id": renumber[a["image_id"]]}
                         for k, a in enumerate(a for a in gt["annotations"] if a["image_id"] in renumber)]
     gt = {**gt, "images": images, "annotations": annotations}
