@@ -20,6 +20,10 @@ class GraspCandidate:
     confidence: the detector's own confidence in the box where it differs from the grasp score
         (detection metrics rank by it); None = the score.
     instance: ground-truth instance, only the oracle knows it (None otherwise).
+    depth_m: the camera depth of the grasp centre as the proposer measured it (S1's repaired
+        depth), m; None: the lifting reads it off the frame.
+    rect: (4, 2) corners of the predicted grasp rectangle px (S4), first edge along the jaw; None
+        for proposers that predict none (evaluation then draws the rectangle the executor performs).
     """
 
     u: float
@@ -32,6 +36,8 @@ class GraspCandidate:
     boundary_quality: float = 1.0
     confidence: float | None = None
     instance: int | None = None
+    depth_m: float | None = None
+    rect: np.ndarray | None = field(default=None, repr=False, compare=False)
     mask: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -55,17 +55,23 @@ def lift_suction(candidate: GraspCandidate, frame: Frame) -> GraspPose:
     return GraspPose(T_world_grasp=pose.T_world_tool, width_m=0.0, tool="suction")
 
 
+def centre_depth(depth: np.ndarray, u: float, v: float) -> float:
+    """The top surface under (u, v): the nearest valid depth of the 3x3 patch, m."""
+    u0, v0 = int(round(u)), int(round(v))
+    patch = depth[max(v0 - 1, 0):max(v0 + 2, 0), max(u0 - 1, 0):max(u0 + 2, 0)]
+    valid = patch[np.isfinite(patch) & (patch > 0)]
+    if valid.size == 0:
+        raise ValueError(f"no valid depth at the grasp centre ({u:.1f}, {v:.1f})")
+    return float(valid.min())
+
+
 def lift(candidate: GraspCandidate, frame: Frame, config: LiftConfig = LiftConfig(),
          tool: str = "fingers") -> GraspPose:
     """GraspPose for a candidate; raises ValueError where the depth gives nothing to grasp."""
     if tool == "suction":
         return lift_suction(candidate, frame)
-    u0, v0 = int(round(candidate.u)), int(round(candidate.v))
-    patch = frame.depth[max(v0 - 1, 0):max(v0 + 2, 0), max(u0 - 1, 0):max(u0 + 2, 0)]
-    valid = patch[np.isfinite(patch) & (patch > 0)]
-    if valid.size == 0:
-        raise ValueError(f"no valid depth at the grasp centre ({candidate.u:.1f}, {candidate.v:.1f})")
-    depth_c = float(valid.min())  # the top surface under the centre
+    depth_c = candidate.depth_m if candidate.depth_m is not None else centre_depth(frame.depth, candidate.u,
+                                                                                     candidate.v)
     c = np.array([candidate.u, candidate.v])
     centre = backproject(c[None], np.array([depth_c]), frame.K, frame.T_world_camera)[0]
     jaw = horizontal_axis(c, candidate.angle, depth_c, frame.K, frame.T_world_camera)

@@ -35,11 +35,19 @@ def _classical(**kwargs) -> Proposer:
     return ClassicalProposer(**kwargs)
 
 
-def _yolo(model: str) -> Callable[..., Proposer]:
+def _msgd(**kwargs) -> Proposer:
+    from detector.msgd.proposer import MSGDProposer
+
+    return MSGDProposer(**kwargs)
+
+
+def _yolo(model: str, name: str | None = None, **defaults) -> Callable[..., Proposer]:
+    """A YOLO-family proposer of one model; `name`: the proposer's name where it differs;
+    `defaults`: its options unless given."""
     def make(**kwargs) -> Proposer:
         from detector.yolo.proposer import YOLOProposer
 
-        return YOLOProposer(model=model, **kwargs)
+        return YOLOProposer(model=model, name=name, **{**defaults, **kwargs})
 
     return make
 
@@ -48,6 +56,11 @@ PROPOSERS: dict[str, Callable[..., Proposer]] = {
     "oracle": _oracle,
     "classical": _classical,
     **{name: _yolo(name) for name in ("yolov8-n", "yolov8-p2-n", "soe-yolov8-n")},
+    "csam-yolo": _yolo("csam-yolov8-n", "csam-yolo"),  # S3
+    "yolox-shrink": _yolo("yolox-shrink-n", "yolox-shrink", grasp="aspect"),  # S1
+    "yolox": _yolo("yolox-n", "yolox", grasp="aspect"),  # S1's baseline: YOLOX's decode
+    "bag-suction": _yolo("yolov8-n", "bag-suction", grasp="suction"),  # S2
+    "msgd": _msgd,  # S4
 }
 
 

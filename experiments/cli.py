@@ -47,13 +47,13 @@ def _proposer_args(args) -> dict:
     return out
 
 
-def _bool_or_number(name: str, value: str) -> bool | float:
+def _bool_or_number(name: str, value: str, flag: str = "--soe-set") -> bool | int | float:
     if value.lower() in ("true", "false"):
         return value.lower() == "true"
     try:
-        return float(value)
+        return int(value) if value.lstrip("-").isdigit() else float(value)
     except ValueError:
-        raise ValueError(f"--soe-set {name} expects true, false or a number, got {value!r}") from None
+        raise ValueError(f"{flag} {name} expects true, false or a number, got {value!r}") from None
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -101,17 +101,25 @@ def _build_parser() -> argparse.ArgumentParser:
     st.add_argument("data", type=Path, help="dataset folder made by `binpick datagen`")
     st.add_argument("--out", type=Path, default=None, help="folder for the PNG and JSON (default DATA/stats)")
     ms = sub.add_parser("measure", help="measure the classical estimators against ground truth (JSON)")
-    ms.add_argument("what", help="angles, depth-repair or segmentation")
+    ms.add_argument("what", help="angles, depth-repair, segmentation or anchors (S4 Table 1, needs --data)")
+    ms.add_argument("--data", type=Path, default=None, help="anchors: the dataset whose rectangles are matched")
     ms.add_argument("--out", type=Path, default=None, help="JSON file to write (default: print only)")
     ms.add_argument("--seed", type=int, default=0, help="seed")
     ms.add_argument("--repeats", type=int, default=30, help="angles: repeats per angle")
     ms.add_argument("--frames", type=int, default=10, help="depth-repair, segmentation: frames")
-    tr = sub.add_parser("train", help="train a YOLO detector on a binpick dataset (CPU, checkpoints, --resume)")
-    tr.add_argument("--model", default="yolov8-n", help="yolov8-n|s, yolov8-p2-n|s, soe-yolov8-n|s")
+    tr = sub.add_parser("train", help="train a detector on binpick datasets (CPU, checkpoints, --resume)")
+    tr.add_argument("--model", default="yolov8-n",
+                    help="yolov8-n|s, yolov8-p2-n|s, soe-yolov8-n|s, csam-yolov8-n|s, yolox-n|s, yolox-shrink-n|s, "
+                         "msgd")
     tr.add_argument("--data", type=Path, nargs="+", required=True,
                     help="dataset folders made by `binpick datagen` (train splits pooled)")
     tr.add_argument("--soe-set", dest="soe_sets", action="append", default=[], metavar="NAME=true|false|NUMBER",
                     help="S0 module switch or parameter for the ablation, e.g. fusion=false (soe-yolov8 only)")
+    tr.add_argument("--msgd-set", dest="msgd_sets", action="append", default=[], metavar="NAME=true|false|NUMBER",
+                    help="msgd option, e.g. background=false, top_down=false, rgbd=false (msgd only)")
+    tr.add_argument("--folds", type=int, default=0, help="msgd: k-fold cross-validation over all frames (S4: 5)")
+    tr.add_argument("--fold", type=int, default=0, help="msgd: the held-out fold, 0 .. folds - 1")
+    tr.add_argument("--split-by", default="image", help="msgd folds: image or object (by part type)")
     tr.add_argument("--pairs", type=int, default=1, help="consecutive-frame pairs per batch where data has them")
     tr.add_argument("--val-frames", type=int, default=40, help="validation frames per dataset each epoch")
     tr.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, log.csv, training.png")
@@ -230,6 +238,8 @@ def _cmd_measure(args) -> int:
     if args.repeats < 1 or args.frames < 1:
         raise ValueError("--repeats and --frames must be >= 1")
     kwargs = {"repeats": args.repeats} if args.what == "angles" else {"frames": args.frames}
+    if args.what == "anchors":
+        kwargs["data"] = args.data
     result = MEASURES[args.what](seed=args.seed, **kwargs)
     text = json.dumps(result, indent=2)
     if args.out:
@@ -243,6 +253,10 @@ def _cmd_train(args) -> int:
     from detector.yolo.train import TrainConfig, train
     from experiments import dataset
 
+    if args.model == "msgd":
+        return _train_msgd(args)
+    if args.msgd_sets or args.folds:
+        raise ValueError("--msgd-set and --folds belong to --model msgd")
     soe = {k: _bool_or_number(k, v) for k, v in _pairs(args.soe_sets, "--soe-set").items()}
     cfg = TrainConfig(model=args.model, data=tuple(str(d) for d in args.data), out=str(args.out),
                       epochs=args.epochs, batch=args.batch, crop=args.imgsz, iters=args.iters, seed=args.seed,
@@ -253,6 +267,25 @@ def _cmd_train(args) -> int:
     last = report["history"][-1] if report["history"] else {}
     print(f"{report['epochs_run']} epochs; last val mAP50 {last.get('map50', float('nan')):.3f}, "
           f"AP_small {last.get('ap_small', float('nan')):.3f}; best weights {report['weights']}")
+    return 0
+
+
+def _train_msgd(args) -> int:
+    from detector.msgd.train import MSGDTrainConfig, train_msgd
+    from experiments import dataset
+
+    if args.soe_sets:
+        raise ValueError("--soe-set belongs to --model soe-yolov8-n|s")
+    options = {k: _bool_or_number(k, v, "--msgd-set") for k, v in _pairs(args.msgd_sets, "--msgd-set").items()}
+    cfg = MSGDTrainConfig(data=tuple(str(d) for d in args.data), out=str(args.out), msgd=options, epochs=args.epochs,
+                          iters=args.iters or 60, batch=args.batch, crop=args.imgsz, folds=args.folds, fold=args.fold,
+                          split_by=args.split_by, val_frames=args.val_frames, seed=args.seed)
+    for root in args.data:
+        dataset.read_splits(root)
+    report = train_msgd(cfg, resume=args.resume, progress=not args.no_progress)
+    last = report["history"][-1] if report["history"] else {}
+    accuracy = last.get("cornell_accuracy", float("nan"))
+    print(f"{report['epochs_run']} epochs; last held-out Cornell accuracy {accuracy:.3f}; weights {report['weights']}")
     return 0
 
 

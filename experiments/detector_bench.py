@@ -10,6 +10,8 @@ from pathlib import Path
 
 import torch
 
+from detector.msgd.config import MSGDConfig
+from detector.msgd.model import MSGD
 from detector.yolo.config import ModelConfig, SOEConfig
 from detector.yolo.model import Detector
 from detector.yolo.profile import profile
@@ -18,17 +20,21 @@ from experiments.results import write_json_atomic, write_text_atomic
 NUM_CLASSES = 9  # the S0 small-part classes
 
 
-def variants() -> list[tuple[str, ModelConfig]]:
-    """(row label, config): the shipped trio, their s scales, YOLOv8's full-width P2 head, S0 without P2."""
-    def cfg(name: str, **kw) -> ModelConfig:
-        return ModelConfig.from_name(name, num_classes=NUM_CLASSES, **kw)
+def variants() -> list[tuple[str, ModelConfig | MSGDConfig]]:
+    """(row label, config): the shipped S0 trio, their s scales, YOLOv8's full-width P2 head, S0
+    without P2, and the seed systems' networks (S3 with 12 bit classes, S1 with 6 objects, S4)."""
+    def cfg(name: str, num_classes: int = NUM_CLASSES, **kw) -> ModelConfig:
+        return ModelConfig.from_name(name, num_classes=num_classes, **kw)
 
     return [("yolov8-n", cfg("yolov8-n")), ("yolov8-p2-n", cfg("yolov8-p2-n")),
             ("yolov8-p2-n, YOLOv8's 64-wide P2 head", cfg("yolov8-p2-n", light_p2_head=False)),
             ("soe-yolov8-n", cfg("soe-yolov8-n")),
             ("soe-yolov8-n, YOLOv8's 64-wide P2 head", cfg("soe-yolov8-n", light_p2_head=False)),
             ("soe-yolov8-n w/o p2", cfg("soe-yolov8-n", soe=SOEConfig(p2=False))),
-            ("yolov8-s", cfg("yolov8-s")), ("yolov8-p2-s", cfg("yolov8-p2-s")), ("soe-yolov8-s", cfg("soe-yolov8-s"))]
+            ("yolov8-s", cfg("yolov8-s")), ("yolov8-p2-s", cfg("yolov8-p2-s")), ("soe-yolov8-s", cfg("soe-yolov8-s")),
+            ("csam-yolov8-n (S3)", cfg("csam-yolov8-n", 12)), ("yolov8-n, 12 bit classes", cfg("yolov8-n", 12)),
+            ("yolox-shrink-n (S1)", cfg("yolox-shrink-n", 6)), ("yolox-n", cfg("yolox-n", 6)),
+            ("msgd (S4, RGB-D; torch only)", MSGDConfig())]
 
 
 def bench_detectors(out: Path, height: int = 480, width: int = 640, runs: int = 100, progress: bool = True) -> dict:
@@ -41,9 +47,9 @@ def bench_detectors(out: Path, height: int = 480, width: int = 640, runs: int = 
         items = tqdm(items, desc="detectors", unit="model")
     for label, cfg in items:
         torch.manual_seed(0)
-        model = Detector(cfg).eval()
+        model = (MSGD(cfg) if isinstance(cfg, MSGDConfig) else Detector(cfg)).eval()
         row = {"model": label}
-        for backend in backends:
+        for backend in backends if isinstance(model, Detector) else ["torch"]:
             p = profile(model, height, width, runs=runs, backend=backend)
             row.update(params=p["params"], gflops=p["gflops"], threads=p["threads"])
             row[f"{backend}_ms_median"], row[f"{backend}_ms_p95"] = p["latency_ms_median"], p["latency_ms_p95"]
@@ -55,7 +61,8 @@ def bench_detectors(out: Path, height: int = 480, width: int = 640, runs: int = 
     lines = [f"# detector latency, {width}x{height}, batch 1, {torch.get_num_threads()} threads, median of {runs}", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        lat = [f"{r[f'{b}_ms_median']:.1f} / {r[f'{b}_ms_p95']:.1f}" for b in backends]
+        lat = [f"{r[f'{b}_ms_median']:.1f} / {r[f'{b}_ms_p95']:.1f}" if f"{b}_ms_median" in r else "-"
+               for b in backends]
         lines.append(f"| {r['model']} | {r['params'] / 1e6:.2f} | {r['gflops']:.2f} | " + " | ".join(lat) + " |")
     report["markdown"] = "\n".join(lines) + "\n"
     out.mkdir(parents=True, exist_ok=True)

@@ -38,6 +38,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     proposer = make_proposer(proposer_name, **(proposer_args or {}))
     out.mkdir(parents=True, exist_ok=True)
     detections, latencies, top_rects, gt_rects, err_px, err_mm = [], [], [], [], [], []
+    boxed = False
     for fid in ids:
         frame = dataset.load_frame(root, fid)
         t0 = time.perf_counter()
@@ -46,6 +47,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         image_id = image_of[fid]
         for c in candidates:
             if c.box is not None:
+                boxed = True
                 x0, y0, x1, y1 = c.box
                 detections.append({"image_id": image_id, "category_id": int(c.class_id) + 1,
                                    "bbox": [float(x0), float(y0), float(x1 - x0), float(y1 - y0)],
@@ -55,9 +57,16 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
                     e = float(np.hypot(c.u - match.center_uv[0], c.v - match.center_uv[1]))
                     err_px.append(e)
                     err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
-        top_rects.append(_candidate_rect(candidates[0], frame) if candidates else None)
+        top = candidates[0] if candidates else None
+        top_rects.append(None if top is None else top.rect if top.rect is not None else _candidate_rect(top, frame))
         gt_rects.append(rects_of.get(image_id, []))
-    metrics = evaluation.coco_metrics(gt, detections)
+    if boxed:
+        metrics = evaluation.coco_metrics(gt, detections)
+        metrics["at_threshold"] = evaluation.operating_point(gt, detections)
+    else:  # a proposer without boxes (S4's rectangles): no detection metrics, not zeros
+        metrics = {k: None for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small", "recall50",
+                                     "at_threshold")}
+        metrics.update(ap_by_size={}, pr_curve={})
     metrics.update(evaluation.cornell_accuracy(top_rects, gt_rects))
     lat = np.asarray(latencies)
     metrics.update(
@@ -88,11 +97,22 @@ def _f(x, digits=3) -> str:
     return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
 
 
+def _threshold_rows(t: dict | None) -> list[tuple[str, str]]:
+    if not t:
+        return []
+    return [("at the proposer's threshold: precision / recall / F1 (IoU 0.5)",
+             f"{_f(t['precision'])} / {_f(t['recall'])} / {_f(t['f1'])}"),
+            ("mean IoU of true positives", _f(t["mean_iou"])),
+            ("boxes (false)", f"{t['boxes']} ({t['false_boxes']})"),
+            ("frames with every part found once and no false box", _f(t["frames_exact"]))]
+
+
 def format_metrics(m: dict) -> str:
     rows = [("frames", str(m["frames"])), ("mAP50", _f(m["map50"])), ("mAP50-95", _f(m["map50_95"])),
             ("AP_small (COCO, < 32^2 px)", _f(m["ap_small"])), ("AP rho < 0.01", _f(m["ap_rho_small"])),
             ("recall rho < 0.01 (IoU 0.5)", _f(m["recall_small"])),
             ("Cornell accuracy (30 deg, J > 0.25)", _f(m["cornell_accuracy"])),
+            *_threshold_rows(m.get("at_threshold")),
             ("center error px (mean / median)",
              f"{_f(m['center_error_px'], 2)} / {_f(m['center_error_px_median'], 2)}"),
             ("center error mm (mean)", _f(m["center_error_mm"], 2)),

@@ -93,6 +93,53 @@ def coco_metrics(gt: dict, detections: list[dict]) -> dict:
     }
 
 
+def operating_point(gt: dict, detections: list[dict], iou: float = 0.5) -> dict:
+    """Counts at the detector's own threshold (every detection given counts), as S1-S3 report them.
+
+    Per image and class, detections (by score) take the unmatched ground truth they overlap most
+    at IoU >= `iou`.  Returns precision, recall, F1, the mean IoU of the true positives, the
+    number of boxes and of false boxes (S1 Table II), and `frames_exact`: the share of images
+    whose every part is found once with no false box (S2's detection success per round)."""
+    gt_by, det_by = {}, {}
+    for a in gt["annotations"]:
+        gt_by.setdefault(a["image_id"], []).append(a)
+    for d in detections:
+        det_by.setdefault(d["image_id"], []).append(d)
+    tp = fp = 0
+    ious, exact = [], []
+    for im in gt["images"]:
+        truths, dets = gt_by.get(im["id"], []), sorted(det_by.get(im["id"], []), key=lambda d: -d["score"])
+        used = [False] * len(truths)
+        fp_here = 0
+        for d in dets:
+            best, best_iou = -1, iou
+            for k, a in enumerate(truths):
+                if used[k] or a["category_id"] != d["category_id"]:
+                    continue
+                o = box_iou(_xyxy(d["bbox"]), _xyxy(a["bbox"]))
+                if o >= best_iou:
+                    best, best_iou = k, o
+            if best < 0:
+                fp_here += 1
+            else:
+                used[best] = True
+                ious.append(best_iou)
+        tp += sum(used)
+        fp += fp_here
+        exact.append(all(used) and fp_here == 0)
+    n_gt = len(gt["annotations"])
+    precision = tp / (tp + fp) if tp + fp else 0.0
+    recall = tp / n_gt if n_gt else float("nan")
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    return {"precision": precision, "recall": recall, "f1": f1, "mean_iou": float(np.mean(ious)) if ious else 0.0,
+            "boxes": tp + fp, "false_boxes": fp, "frames_exact": float(np.mean(exact)) if exact else float("nan")}
+
+
+def _xyxy(bbox) -> tuple[float, float, float, float]:
+    x, y, w, h = bbox
+    return x, y, x + w, y + h
+
+
 def rect_polygon(corners: np.ndarray) -> Polygon:
     return Polygon([tuple(p) for p in np.asarray(corners, dtype=float)])
 

@@ -110,4 +110,35 @@ def measure_segmentation(frames: int = 10, seed: int = 0) -> dict:
             "iou_by_class": {k: float(np.mean(v)) for k, v in sorted(ious.items())}}
 
 
-MEASURES = {"angles": measure_angles, "depth-repair": measure_depth_repair, "segmentation": measure_segmentation}
+def measure_anchor_matching(data, frames: int = 10, seed: int = 0) -> dict:
+    """S4 Table 1 on a dataset's grasp rectangles (the first `frames` frames of every split, whole
+    frames): the best IoU over S4's anchors of each rectangle, as itself and through its cover box."""
+    from pathlib import Path
+
+    import torch
+
+    from detector.msgd.anchors import matching_table
+    from detector.msgd.config import MSGDConfig
+    from detector.msgd.data import frame_rects
+    from detector.msgd.model import MSGD
+    from experiments import dataset
+
+    if data is None:
+        raise ValueError("measure anchors needs --data DIR (a `binpick datagen` dataset)")
+    root = Path(data)
+    ids = [fid for split in dataset.read_splits(root).values() for fid in split][:frames]
+    recs = [dataset.read_record(root, fid) for fid in ids]
+    rects = np.concatenate([frame_rects(r) for r in recs]) if recs else np.zeros((0, 5))
+    H, W = recs[0]["height"], recs[0]["width"]
+    cfg = MSGDConfig()
+    with torch.no_grad():
+        maps = MSGD(cfg).eval()(torch.zeros(1, 4, -(-H // 32) * 32, -(-W // 32) * 32))
+    shapes = [tuple(m.shape[2:]) for m in maps]
+    return {"data": str(root), "frames": len(ids), "image": [H, W], "maps": shapes,
+            "anchor_sides_px": [list(p) for p in cfg.anchor_sides],
+            "rect_long_side_px": {q: float(np.percentile(rects[:, 2:4].max(1), q)) for q in (5, 50, 95)},
+            **matching_table(rects, (-(-H // 32) * 32, -(-W // 32) * 32), shapes, cfg)}
+
+
+MEASURES = {"angles": measure_angles, "depth-repair": measure_depth_repair, "segmentation": measure_segmentation,
+            "anchors": measure_anchor_matching}

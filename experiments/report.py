@@ -44,17 +44,26 @@ def setting(run_dir: Path, scene: str) -> str:
     return f"{scene} [{'; '.join(changed)}]" if changed else scene
 
 
-def _load(dirs: list[Path]) -> tuple[list[dict], list[dict]]:
-    trials, evals = [], []
+def _load(dirs: list[Path]) -> tuple[list[dict], list[dict], list[dict]]:
+    trials, evals, folds = [], [], []
     for d in dirs:
         if (d / "summary.json").is_file():
             summary = json.loads((d / "summary.json").read_text())
             trials.append(summary | {"dir": str(d), "setting": setting(d, summary["scene"])})
         elif (d / "metrics.json").is_file():
             evals.append(json.loads((d / "metrics.json").read_text()) | {"dir": str(d)})
+        elif (d / "fold.json").is_file():
+            fold = json.loads((d / "fold.json").read_text())
+            train = json.loads((d / "train_config.json").read_text())
+            from detector.msgd.config import MSGDConfig
+
+            folds.append(fold | {"dir": str(d), "label": MSGDConfig(**train["msgd"]).label,
+                                 "data": ", ".join(Path(p).name for p in train["data"]),
+                                 "recipe": f"{train['epochs']} epochs x {train['iters']} iters"})
         else:
-            raise ValueError(f"{d} holds neither a trial run (summary.json) nor an eval (metrics.json)")
-    return trials, evals
+            raise ValueError(f"{d} holds no trial run (summary.json), eval (metrics.json) or cross-validation "
+                             f"fold (fold.json)")
+    return trials, evals, folds
 
 
 def _f(x, digits=2) -> str:
@@ -62,7 +71,7 @@ def _f(x, digits=2) -> str:
 
 
 def write_report(dirs: list[Path], out: Path) -> str:
-    trials, evals = _load(dirs)
+    trials, evals, folds = _load(dirs)
     out.mkdir(parents=True, exist_ok=True)
     lines = ["# binpick report", ""]
     if trials:
@@ -91,24 +100,113 @@ def write_report(dirs: list[Path], out: Path) -> str:
         rows = [[_name(e), f"{Path(e['data']).name}/{e['split']}", _f(e["map50"], 3), _f(e["map50_95"], 3),
                  _f(e["ap_small"], 3), _f(e["ap_rho_small"], 3), _f(e["recall_small"], 3),
                  f"{_f(e['center_error_px'])} / {_f(e.get('center_error_px_median'))}", _f(_latency(e), 1),
-                 e.get("proposer_backend", "-")] for e in evals]
+                 e.get("proposer_backend", "-")] for e in evals if e["map50"] is not None]
         lines += ["## Detection", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows] + [""]
         _csv(out / "detection.csv", head, rows)
-        bins = sorted(evals[0]["ap_by_size"], key=lambda b: float(b.lstrip(">").split("-")[0]))
+        bins = sorted({b for e in evals for b in e["ap_by_size"]}, key=lambda b: float(b.lstrip(">").split("-")[0]))
         shead = ["proposer", "data", *(f"AP50 {b} px (n)" for b in bins)]
         srows = [[_name(e), f"{Path(e['data']).name}/{e['split']}",
-                  *(f"{_f(e['ap_by_size'][b]['ap50'], 3)} ({e['ap_by_size'][b]['count']})" for b in bins)]
-                 for e in evals]
+                  *(f"{_f(e['ap_by_size'][b]['ap50'], 3)} ({e['ap_by_size'][b]['count']})"
+                    if b in e["ap_by_size"] else "-" for b in bins)]
+                 for e in evals if e["ap_by_size"]]
         lines += ["## AP50 by object size (sqrt of the box area)", "", "| " + " | ".join(shead) + " |",
                   "|" + "---|" * len(shead)] + ["| " + " | ".join(map(str, r)) + " |" for r in srows] + [""]
         _csv(out / "ap_by_size.csv", shead, srows)
         _pareto([e for e in evals if "w/o" not in _name(e)], out / "pareto.png")
         lines += ["![pareto](pareto.png)", ""]
+    lines += _at_threshold(evals, out) + _cornell(evals, folds, out) + _sorting(trials, out) + _by_class(trials, out)
     lines += _ablation(trials, evals, out)
     text = "\n".join(lines)
     write_text_atomic(out / "report.md", text)
     return text
+
+
+def _table(title: str, head: list[str], rows: list[list], out: Path, name: str) -> list[str]:
+    """A Markdown table (and its CSV in out/name), or nothing without rows."""
+    if not rows:
+        return []
+    _csv(out / name, head, rows)
+    return [f"## {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+            *("| " + " | ".join(map(str, r)) + " |" for r in rows), ""]
+
+
+def _at_threshold(evals: list[dict], out: Path) -> list[str]:
+    """S1 Table II, S2 Table I, S3 Table 3: counts at the proposer's own threshold, IoU 0.5."""
+    head = ["proposer", "data", "precision", "recall", "F1", "IoU (TP mean)", "mAP50", "boxes (false)",
+            "frames all found, no false box"]
+    rows = [[_name(e), f"{Path(e['data']).name}/{e['split']}", *(_f(t[k], 3) for k in ("precision", "recall", "f1",
+                                                                                          "mean_iou")),
+             _f(e["map50"], 3), f"{t['boxes']} ({t['false_boxes']})", _f(t["frames_exact"], 3)]
+            for e in evals if (t := e.get("at_threshold"))]
+    return _table("Detection at the proposer's threshold (IoU 0.5)", head, rows, out, "at_threshold.csv")
+
+
+def _cornell(evals: list[dict], folds: list[dict], out: Path) -> list[str]:
+    """S4 Tables 2-5: top-1 grasp-rectangle accuracy of evals (proposers that draw rectangles) and of
+    cross-validation folds (mean and best over the folds, the best fold's threshold sweeps)."""
+    head = ["proposer", "data", "accuracy (30 deg, J > 0.25)", *(f"{a} deg" for a in ("25", "20", "15")),
+            *(f"J > {t}" for t in ("0.20", "0.30", "0.35"))]
+    rows = [[_name(e), f"{Path(e['data']).name}/{e['split']}", _f(e["cornell_accuracy"], 3),
+             *(_f(e["by_angle"][a], 3) for a in ("25", "20", "15")),
+             *(_f(e["by_iou"][t], 3) for t in ("0.20", "0.30", "0.35"))]
+            for e in evals if e.get("proposer") == "msgd"]
+    lines = _table("Grasp rectangles: Cornell accuracy (S4 Tables 3-4)", head, rows, out, "cornell.csv")
+    groups: dict[tuple, list[dict]] = {}
+    for f in folds:
+        groups.setdefault((f["label"], f["data"], f["split_by"], f["recipe"]), []).append(f)
+    cv_head = ["model", "data", "split", "recipe", "folds", "mean accuracy", "best", "worst",
+               *(f"best fold {a} deg" for a in ("25", "20", "15")), *(f"best fold J > {t}" for t in ("0.30", "0.35"))]
+    cv_rows = []
+    for (label, data, split_by, recipe), fs in sorted(groups.items()):
+        acc = [f["cornell_accuracy"] for f in fs]
+        best = fs[max(range(len(fs)), key=lambda i: acc[i])]
+        cv_rows.append([label, data, f"{split_by}-wise", recipe, f"{len(fs)} of {fs[0]['folds']}",
+                        _f(sum(acc) / len(acc), 3), _f(max(acc), 3), _f(min(acc), 3),
+                        *(_f(best["by_angle"][a], 3) for a in ("25", "20", "15")),
+                        *(_f(best["by_iou"][t], 3) for t in ("0.30", "0.35"))])
+    return lines + _table("Cross-validation: Cornell accuracy (S4 Tables 2 and 5)", cv_head, cv_rows, out,
+                          "cross_validation.csv")
+
+
+def _attempts(run: dict) -> list[dict]:
+    path = Path(run["dir"]) / "attempts.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+
+
+def _sorting(trials: list[dict], out: Path) -> list[str]:
+    """S3 Table 4 on bits-v0: detection (the class of the bit), skipping (of the six skip types)
+    and placement (of the six pick types) success, from each run's attempts."""
+    from sim.classes import BIT_PICK
+
+    head = ["proposer", "scene", "trials", "detection %", "skipping % (n)", "placement % (n)", "overall %"]
+    rows = []
+    for s in (s for s in trials if s["scene"] == "bits-v0"):
+        rows_ = [a for a in _attempts(s) if len(a.get("visible_classes", [])) == 1]
+        if not rows_:
+            continue
+        truth = [a["visible_classes"][0] for a in rows_]
+        pick = [t.removeprefix("bit_") in BIT_PICK for t in truth]
+        detected = [a.get("detected_class") == t for a, t in zip(rows_, truth, strict=True)]
+        skip_ok = [a["success"] for a, p in zip(rows_, pick, strict=True) if not p]
+        place_ok = [a["success"] for a, p in zip(rows_, pick, strict=True) if p]
+
+        def pct(v):
+            return f"{100 * sum(v) / len(v):.1f}" if v else "-"
+
+        rows.append([_name(s), s["setting"], len(rows_), pct(detected), f"{pct(skip_ok)} ({len(skip_ok)})",
+                     f"{pct(place_ok)} ({len(place_ok)})", pct([a["success"] for a in rows_])])
+    return _table("Screwdriver bits: detection, skipping and placement (S3 Table 4)", head, rows, out, "bits.csv")
+
+
+def _by_class(trials: list[dict], out: Path) -> list[str]:
+    """S1 Table III: success per object class on household-v0."""
+    runs = [s for s in trials if s["scene"] == "household-v0"]
+    classes = sorted({c for s in runs for c in s["success_by_class"]})
+    head = ["proposer", "scene", *classes]
+    rows = [[_name(s), s["setting"], *(f"{v['successes']}/{v['n']}" if (v := s["success_by_class"].get(c)) else "-"
+                                       for c in classes)] for s in runs]
+    return _table("Success per object (S1 Table III)", head, rows, out, "by_class.csv")
 
 
 def _pareto(evals: list[dict], path: Path) -> None:

@@ -84,6 +84,7 @@ class TrialRunner:
         if calibration is not None:
             row["calibration"] = calibration.to_dict()
         labels = ground_truth(scene, frame, scene.camera)
+        row["visible_classes"] = sorted(lab.class_name for lab in labels if lab.box is not None)
         if not candidates:
             wanted = [lab for lab in labels if lab.box is not None and scene.cell.wants(lab.class_name)]
             outcome = Outcome.MISSED if wanted else Outcome.SKIPPED

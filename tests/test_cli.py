@@ -23,6 +23,13 @@ from experiments.cli import main
         (["train", "--model", "soe-yolov8-n", "--data", "d", "--out", "o", "--soe-set", "p3=false"],
          "valid: boundary_attention"),
         (["trials", "--proposer", "yolov8-n", "--proposer-set", "backend=tpu"], "valid: torch, onnx"),
+        (["trials", "--proposer", "yolox-shrink", "--proposer-set", "grasp=claw"], "valid: mask, aspect, suction"),
+        (["train", "--model", "msgd", "--data", "d", "--out", "o", "--msgd-set", "backgrund=false"],
+         "unknown msgd option 'backgrund'"),
+        (["train", "--model", "msgd", "--data", "d", "--out", "o", "--folds", "5", "--split-by", "scene"],
+         "valid: image, object"),
+        (["train", "--model", "yolov8-n", "--data", "d", "--out", "o", "--folds", "5"], "belong to --model msgd"),
+        (["measure", "anchors"], "needs --data"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):

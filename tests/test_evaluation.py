@@ -2,7 +2,14 @@ import numpy as np
 import pytest
 
 from experiments.dataset import coco_categories, rectangle_corners
-from experiments.evaluation import angle_difference, coco_metrics, cornell_accuracy, cornell_match, rect_iou
+from experiments.evaluation import (
+    angle_difference,
+    coco_metrics,
+    cornell_accuracy,
+    cornell_match,
+    operating_point,
+    rect_iou,
+)
 
 
 def _gt(boxes, size=(640, 480)):
@@ -30,6 +37,21 @@ def test_hand_made_boxes_give_the_known_ap():
     # A box shifted by half its width has IoU 1/3: no match at 0.5.
     shifted = [{"image_id": 1, "category_id": 1, "bbox": [20, 10, 20, 20], "score": 0.9}]
     assert coco_metrics(_gt([((10, 10, 20, 20), 1)]), shifted)["map50"] == pytest.approx(0.0)
+
+
+def test_operating_point_counts_hand_made_matches():
+    gt = _gt([((10, 10, 20, 20), 1), ((100, 100, 20, 20), 1), ((200, 200, 20, 20), 2)])
+    dets = [{"image_id": 1, "category_id": 1, "bbox": [10, 10, 20, 20], "score": 0.9},  # exact
+            {"image_id": 1, "category_id": 1, "bbox": [12, 10, 20, 20], "score": 0.8},  # duplicate: false
+            {"image_id": 1, "category_id": 1, "bbox": [200, 200, 20, 20], "score": 0.7},  # wrong class: false
+            {"image_id": 1, "category_id": 1, "bbox": [105, 100, 20, 20], "score": 0.6}]  # IoU 15/25 = 0.6
+    m = operating_point(gt, dets)
+    assert (m["boxes"], m["false_boxes"]) == (4, 2)
+    assert m["precision"] == pytest.approx(0.5) and m["recall"] == pytest.approx(2 / 3)
+    assert m["f1"] == pytest.approx(2 * 0.5 * (2 / 3) / (0.5 + 2 / 3))
+    assert m["mean_iou"] == pytest.approx((1.0 + 0.6) / 2)
+    assert m["frames_exact"] == 0.0
+    assert operating_point(gt, [dets[0], dets[3], {**dets[2], "category_id": 2}])["frames_exact"] == 1.0
 
 
 def test_faster_coco_eval_agrees_with_pycocotools():

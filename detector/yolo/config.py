@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-VARIANTS = ("yolov8", "yolov8-p2", "soe-yolov8")
+VARIANTS = ("yolov8", "yolov8-p2", "soe-yolov8", "csam-yolov8", "yolox", "yolox-shrink")
 SCALES = {"n": (0.33, 0.25), "s": (0.33, 0.50)}  # depth, width multipliers
 MAX_CHANNELS = 1024
 
@@ -52,7 +52,9 @@ class SOEConfig:
 @dataclass(frozen=True, kw_only=True)
 class ModelConfig:
     """variant: "yolov8" (heads on P3-P5), "yolov8-p2" (an extra stride-4 head) or
-    "soe-yolov8" (S0: the P2 head with the enhancements of `soe`).  scale: "n" or "s".
+    "soe-yolov8" (S0: the P2 head with the enhancements of `soe`) or "csam-yolov8" (S3: YOLOv8 with
+    channel-then-spatial attention on P3 before the head), "yolox" or "yolox-shrink" (S1: a YOLOX
+    decoupled head with objectness, the plain or the shrinking box decode).  scale: "n" or "s".
     num_classes: detected classes.  class_ids: the global class id (sim.classes) of each
     output class, in order (default 0 .. num_classes - 1).  reg_max: DFL bins per box side.
     light_p2_head: the stride-4 head's towers are as wide as the P2 map (32 channels at n)
@@ -103,6 +105,19 @@ class ModelConfig:
     @property
     def strides(self) -> tuple[int, ...]:
         return (4, 8, 16, 32) if self.has_p2 else (8, 16, 32)
+
+    @property
+    def yolox_head(self) -> bool:
+        return self.variant.startswith("yolox")
+
+    @property
+    def box_decode(self) -> str:
+        """YOLOX heads: "shrink" (S1 eqs. 1-4) or "plain"."""
+        return "shrink" if self.variant == "yolox-shrink" else "plain"
+
+    @property
+    def csam(self) -> bool:
+        return self.variant == "csam-yolov8"
 
     @property
     def reliability_head(self) -> bool:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from detector.yolo.model import Detector, anchor_points, decode_boxes, flatten, split_aux
+from detector.yolo.model import Detector, predictions, split_aux
 from detector.yolo.onnx_backend import OnnxDetector
 
 
@@ -57,10 +57,9 @@ def detect(model: Detector | OnnxDetector, image_rgb: np.ndarray, conf: float = 
     x[0, :, :H, :W] = torch.from_numpy(image_rgb).permute(2, 0, 1).float() / 255.0
     model.eval()
     maps = model(x)
-    points, strides = anchor_points(maps, model.cfg.strides)
-    dist, logits, aux = flatten(maps, model.cfg)
-    boxes = decode_boxes(dist, points, strides)[0]
-    scores, classes = logits[0].sigmoid().max(-1)
+    boxes, class_scores, strides, aux = predictions(maps, model.cfg)
+    boxes = boxes[0]
+    scores, classes = class_scores[0].max(-1)
     keep = scores > conf
     reliability, correction = split_aux(aux, model.cfg)
     centers = (boxes[:, :2] + boxes[:, 2:]) / 2

@@ -9,8 +9,10 @@ import torch
 from torch import nn
 
 from detector.yolo.config import ModelConfig
+from detector.yolo.csam import ChannelSpatialAttention
 from detector.yolo.layers import SPPF, C2f, Conv
 from detector.yolo.soe import SmallObjectEnhancer
+from detector.yolo.yolox import YOLOXHead, decode_yolox, flatten_yolox, grid_cells
 
 
 class Backbone(nn.Module):
@@ -105,7 +107,9 @@ class Detector(nn.Module):
         self.backbone = Backbone(cfg)
         self.neck = Neck(cfg)
         self.enhancer = SmallObjectEnhancer(cfg, self.neck.out_channels) if cfg.soe is not None else None
-        self.head = DetectHead(cfg, self.neck.out_channels)
+        self.attention = ChannelSpatialAttention(self.neck.out_channels[0]) if cfg.csam else None
+        self.head = (YOLOXHead(cfg.num_classes, self.neck.out_channels) if cfg.yolox_head
+                     else DetectHead(cfg, self.neck.out_channels))
 
     def forward(self, images: torch.Tensor, small_prior: torch.Tensor | None = None) -> list[torch.Tensor]:
         """small_prior: the batch's share of small objects (S0 eq. 8, training only)."""
@@ -117,6 +121,8 @@ class Detector(nn.Module):
         feats = self.neck(self.backbone(images))
         if self.enhancer is not None:
             feats = self.enhancer(feats, small_prior)
+        if self.attention is not None:  # S3: on the highest-resolution neck output
+            feats = [self.attention(feats[0]), *feats[1:]]
         return self.head(feats)
 
 
@@ -156,6 +162,20 @@ def decode_boxes(box_dist: torch.Tensor, points: torch.Tensor, strides: torch.Te
     bins = torch.arange(box_dist.shape[-1], dtype=box_dist.dtype)
     ltrb = (box_dist.softmax(-1) * bins).sum(-1) * strides
     return torch.cat([points - ltrb[..., :2], points + ltrb[..., 2:]], -1)
+
+
+def predictions(maps: list[torch.Tensor], cfg: ModelConfig) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor,
+                                                                     torch.Tensor | None]:
+    """Decoded outputs of either head: boxes (B, A, 4) px, class scores (B, A, C) in [0, 1], the
+    anchors' strides (A, 1) and S0's aux outputs (B, A, aux) or None."""
+    if cfg.yolox_head:
+        cells, strides = grid_cells(maps, cfg.strides)
+        t, obj, cls = flatten_yolox(maps, cfg.num_classes)
+        return decode_yolox(t, cells, strides, cfg.box_decode), torch.sigmoid(obj)[..., None] * cls.sigmoid(), \
+            strides, None
+    points, strides = anchor_points(maps, cfg.strides)
+    dist, logits, aux = flatten(maps, cfg)
+    return decode_boxes(dist, points, strides), logits.sigmoid(), strides, aux
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -17,9 +17,10 @@ def profile(model: Detector, height: int = 480, width: int = 640, runs: int = 10
             backend: str = "torch") -> dict:
     """params, GFLOPs of one forward pass (a multiply-add counts 2), and the median and p95
     wall time of `runs` forward passes at batch 1, ms (the network alone, no decoding), run by
-    the backend ("torch" or "onnx": ONNX Runtime)."""
+    the backend ("torch" or "onnx": ONNX Runtime).  Models with an `in_channels` attribute (S4's
+    RGB-D network) get that many input channels, others 3."""
     model.eval()
-    x = torch.rand(1, 3, -(-height // 32) * 32, -(-width // 32) * 32)
+    x = torch.rand(1, getattr(model, "in_channels", 3), -(-height // 32) * 32, -(-width // 32) * 32)
     with FlopCounterMode(display=False) as counter:
         model(x)
     net = runner(model, backend)

@@ -1,8 +1,16 @@
-"""A trained YOLO detector behind the Proposer interface.
+"""A trained YOLO-family detector behind the Proposer interface.
 
-The network gives boxes, classes and scores; the grasp inside each box is read off the
-depth: the pixels standing above the support plane form the part's mask, whose centre,
-PCA axis and width give (u, v, angle, width) as for the classical proposer.
+The network gives boxes, classes and scores; the grasp inside each box comes from one of two
+stages (`grasp`):
+  "mask": read off the depth: the pixels standing above the support plane form the part's
+      mask, whose centre, PCA axis and width give (u, v, angle, width) as for the classical
+      proposer (S0, S3's PCA angle).
+  "aspect": S1's: the box centre, the depth there repaired by fast marching (Telea) where the
+      sensor lost it, the jaw across the pose angle that the box's aspect ratio gives (S1
+      Table I), opened to the box's extent along the jaw.
+  "suction": S2's: each box prompts a segmentation (depth above the box's border, refined by
+      GrabCut: the stand-in for SAM); boxes above confidence 0.8 are picked largest mask first;
+      the suction pose (surface normal at the point nearest the mask's centroid) is the lifting's.
 """
 
 from __future__ import annotations
@@ -13,35 +21,58 @@ import cv2
 import numpy as np
 
 from detector.candidates import GraspCandidate
+from detector.classical.aspect import aspect_ratio_angle
+from detector.classical.box_segment import box_mask
+from detector.classical.depth_repair import repair_depth
+from detector.classical.suction import MIN_CONFIDENCE, pick_order
 from detector.classical_proposer import mask_grasp, support_heights
-from detector.yolo.infer import detect
+from detector.lifting import centre_depth
+from detector.yolo.infer import Detections, detect
 from detector.yolo.onnx_backend import runner
 from detector.yolo.weights import WEIGHTS_DIR, load_weights
 from sim.camera import Frame
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane
+GRASP_STAGES = ("mask", "aspect", "suction")
+
+
+def recipe(train: dict) -> str:
+    """How weights were trained, from their train_config: "12 epochs x 60 iters on bits900"."""
+    if not train:
+        return "-"
+    iters = f" x {train['iters']} iters" if train.get("iters") else ""
+    data = train.get("data", ())
+    return f"{train['epochs']} epochs{iters}" + (f" on {', '.join(Path(d).name for d in data)}" if data else "")
 
 
 class YOLOProposer:
-    """weights: a weights file (default: the shipped one for `model`).  backend: "torch" or
+    """model: the network's name ("csam-yolov8-n"); name: the proposer's, where it differs ("csam-yolo").
+    weights: a weights file (default: the shipped one for `model`).  backend: "torch" or
     "onnx" (ONNX Runtime, the `onnx` extra).  conf, iou: score threshold and NMS IoU.
-    min_reliability: S0's boundary-reliability gate (default: the model's, 0.42)."""
+    min_reliability: S0's boundary-reliability gate (default: the model's, 0.42).
+    grasp: the stage that turns a box into a grasp, "mask", "aspect" (S1) or "suction" (S2).
+    min_confidence: the "suction" stage's pick threshold (S2: 0.8)."""
 
-    def __init__(self, *, model: str, weights: str | None = None, conf: float = 0.25, iou: float = 0.6,
-                 backend: str = "torch", min_reliability: float | None = None) -> None:
+    def __init__(self, *, model: str, name: str | None = None, weights: str | None = None, conf: float = 0.25,
+                 iou: float = 0.6, backend: str = "torch", min_reliability: float | None = None,
+                 grasp: str = "mask", min_confidence: float = MIN_CONFIDENCE) -> None:
+        if grasp not in GRASP_STAGES:
+            raise ValueError(f"unknown grasp stage {grasp!r}; valid: {', '.join(GRASP_STAGES)}")
+        if not 0 <= min_confidence < 1:
+            raise ValueError(f"min_confidence must be in [0, 1), got {min_confidence}")
+        self.grasp, self.min_confidence = grasp, min_confidence
         if min_reliability is not None and not 0 <= min_reliability < 1:
             raise ValueError(f"min_reliability must be in [0, 1), got {min_reliability}")
-        path = Path(weights) if weights else WEIGHTS_DIR / f"{model}.pt"
+        path = Path(weights) if weights else WEIGHTS_DIR / f"{name or model}.pt"
         self.net = load_weights(path)
         if self.net.cfg.name != model:
             raise ValueError(f"{path} holds a {self.net.cfg.name} model, not {model}")
         self.runner = runner(self.net, backend)
-        self.name, self.conf, self.iou, self.backend = model, conf, iou, backend
+        self.name, self.conf, self.iou, self.backend = name or model, conf, iou, backend
         self.min_reliability = min_reliability
-        self.label = self.net.cfg.label + (f" (gate {min_reliability:g})" if min_reliability is not None else "")
-        train = self.net.weights_extra.get("train_config", {})
-        self.recipe = (f"{train['epochs']} epochs" + (f" x {train['iters']} iters" if train.get("iters") else "")
-                       if train else "-")
+        label = self.net.cfg.label if self.name == model else f"{self.name} ({self.net.cfg.label})"
+        self.label = label + (f" (gate {min_reliability:g})" if min_reliability is not None else "")
+        self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
 
     def reset(self, scene) -> None:
         pass
@@ -50,6 +81,10 @@ class YOLOProposer:
         dets = detect(self.runner, frame.rgb, conf=self.conf, iou=self.iou, min_reliability=self.min_reliability)
         if len(dets.scores) == 0:
             return []
+        if self.grasp == "aspect":
+            return aspect_grasps(frame, dets)
+        if self.grasp == "suction":
+            return suction_grasps(frame, dets, self.min_confidence)
         height = support_heights(frame)
         fg = height > MIN_PART_HEIGHT
         out = []
@@ -72,3 +107,46 @@ class YOLOProposer:
                                       confidence=float(score), boundary_quality=float(rel),
                                       class_id=int(cls), box=(float(x0), float(y0), float(x1), float(y1))))
         return sorted(out, key=lambda c: -c.score)
+
+
+def aspect_grasps(frame: Frame, dets: Detections) -> list[GraspCandidate]:
+    """S1's stage on detections: the box centre, its depth (m) repaired by fast marching where the
+    sensor lost it, the jaw across the part axis that S1 Table I reads off the box's aspect ratio
+    (0-90 deg: the ratio cannot tell +30 deg from -30 deg), opened to the box's extent along the jaw."""
+    out = []
+    for box, score, cls in zip(dets.boxes, dets.scores, dets.classes, strict=True):
+        x0, y0, x1, y1 = (float(b) for b in box)
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            continue
+        u, v = (x0 + x1) / 2, (y0 + y1) / 2
+        try:
+            depth = centre_depth(repair_depth(frame.depth, box), u, v)
+        except ValueError:  # nothing in the box to repair from
+            continue
+        jaw = (aspect_ratio_angle(box) + np.pi / 2) % np.pi  # the table gives the part's axis
+        extent = abs(np.cos(jaw)) * (x1 - x0) + abs(np.sin(jaw)) * (y1 - y0)
+        out.append(GraspCandidate(u=u, v=v, angle=float(jaw), width_px=float(extent), score=float(score),
+                                  class_id=int(cls), box=(x0, y0, x1, y1), depth_m=depth))
+    return out
+
+
+def suction_grasps(frame: Frame, dets: Detections, min_confidence: float = MIN_CONFIDENCE) -> list[GraspCandidate]:
+    """S2's stage on detections: a box-prompted mask per box (depth above the box border, GrabCut);
+    boxes above min_confidence, largest mask first; each candidate carries its mask, from which the
+    lifting takes the suction point and normal."""
+    masks = []
+    for box in dets.boxes:
+        try:
+            masks.append(box_mask(frame.rgb, frame.depth, box))
+        except ValueError:  # a box without depth around it
+            masks.append(np.zeros(frame.shape, bool))
+    areas = [int(m.sum()) for m in masks]
+    order = [i for i in pick_order(dets.scores, areas, min_confidence) if areas[i] >= 3]
+    out = []
+    for rank, i in enumerate(order):
+        vv, uu = np.nonzero(masks[i])
+        x0, y0, x1, y1 = (float(b) for b in dets.boxes[i])
+        out.append(GraspCandidate(u=float(uu.mean()), v=float(vv.mean()), angle=0.0, width_px=1.0,
+                                  score=1.0 - rank / len(order), confidence=float(dets.scores[i]),
+                                  class_id=int(dets.classes[i]), box=(x0, y0, x1, y1), mask=masks[i]))
+    return out

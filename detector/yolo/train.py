@@ -21,6 +21,7 @@ from detector.yolo.infer import detect
 from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
 from detector.yolo.weights import save_weights
+from detector.yolo.yolox import YOLOXLoss
 from experiments import dataset
 from experiments.evaluation import coco_metrics
 
@@ -130,7 +131,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         samples.rng.bit_generator.state = ck["sample_rng"]
         torch.set_rng_state(ck["torch_rng"])
     (out / "train_config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    loss_fn = DetectionLoss(model_cfg)
+    loss_fn = (YOLOXLoss(model_cfg.num_classes, model_cfg.strides, model_cfg.box_decode) if model_cfg.yolox_head
+               else DetectionLoss(model_cfg))
     total_iters, warmup = cfg.epochs * iters, max(1, int(cfg.warmup_epochs * iters))
     for epoch in range(start, cfg.epochs):
         if stale >= cfg.patience:
@@ -190,7 +192,7 @@ def _write_log(out: Path, history: list[dict]) -> None:
 
     epochs = [h["epoch"] for h in history]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for k in ("box", "cls", "dfl", "bd", "grasp", "cons"):
+    for k in ("box", "cls", "dfl", "obj", "bd", "grasp", "cons"):
         if k in history[0]:
             axes[0].plot(epochs, [h[k] for h in history], label=k)
     axes[0].set(xlabel="epoch", ylabel="train loss", title="losses")

@@ -1,0 +1,1 @@
+"""S4: the multi-scale oriented grasp-rectangle detector."""

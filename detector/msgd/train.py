@@ -1,0 +1,193 @@
+"""`binpick train --model msgd`: AdamW on 320 px crops with flips, a checkpoint every epoch
+(`--resume`), Cornell accuracy on held-out frames each epoch, CSV log and PNG plot.
+
+Without folds the datasets' train splits train and their val splits validate, and the best
+epoch's weights are kept.  With `folds` (S4's 5-fold cross-validation) one fold of all their
+frames is held out (image-wise or object-wise), the last epoch's weights are kept (nothing is
+chosen on the held-out fold), and `fold.json` holds its Cornell accuracy with S4's sweeps.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from detector.msgd.anchors import anchor_groups
+from detector.msgd.config import MSGDConfig
+from detector.msgd.data import SPLIT_BY, RectSamples, folds
+from detector.msgd.infer import predict
+from detector.msgd.loss import MSGDLoss
+from detector.msgd.model import MSGD
+from detector.msgd.weights import save_weights
+from experiments import dataset
+from experiments.evaluation import cornell_accuracy
+
+
+@dataclass(frozen=True, kw_only=True)
+class MSGDTrainConfig:
+    """msgd: MSGDConfig fields to change (the ablation: background=false, top_down=false, rgbd=false).
+    folds, fold, split_by: cross-validation (folds 0: the datasets' own splits)."""
+
+    data: tuple[str, ...]
+    out: str
+    msgd: dict = dataclasses.field(default_factory=dict)
+    epochs: int = 10
+    iters: int = 60
+    batch: int = 8
+    crop: int = 320
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    folds: int = 0
+    fold: int = 0
+    split_by: str = "image"
+    val_frames: int = 60
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "data", tuple(str(d) for d in ([self.data] if isinstance(self.data, str)
+                                                                else self.data)))
+        self.model_config()
+        if self.epochs < 1 or self.iters < 1 or self.batch < 1 or self.crop < 64 or self.crop % 32:
+            raise ValueError("epochs, iters and batch must be >= 1 and crop a multiple of 32 (>= 64)")
+        if self.split_by not in SPLIT_BY:
+            raise ValueError(f"unknown split_by {self.split_by!r}; valid: {', '.join(SPLIT_BY)}")
+        if self.folds == 1 or self.folds < 0:
+            raise ValueError(f"folds must be 0 (the datasets' splits) or >= 2, got {self.folds}")
+        if self.folds and not 0 <= self.fold < self.folds:
+            raise ValueError(f"fold must be in 0 .. {self.folds - 1}, got {self.fold}")
+
+    def model_config(self) -> MSGDConfig:
+        valid = {f.name for f in dataclasses.fields(MSGDConfig)}
+        unknown = set(self.msgd) - valid
+        if unknown:
+            raise ValueError(f"unknown msgd option {sorted(unknown)[0]!r}; valid: {', '.join(sorted(valid))}")
+        return MSGDConfig(**self.msgd)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def cornell_on(model: MSGD, frames: list[tuple[Path, str]]) -> dict:
+    """Top-1 Cornell accuracy (and S4's sweeps) of the model on whole frames."""
+    from detector.msgd.data import frame_rects
+    from experiments.dataset import rectangle_corners
+
+    preds, gts = [], []
+    for root, fid in frames:
+        frame = dataset.load_frame(root, fid)
+        r = predict(model, frame.rgb, frame.depth, top=1)
+        preds.append(rectangle_corners(r.rects[0, :2], float(r.rects[0, 4]), float(r.rects[0, 2]),
+                                       float(r.rects[0, 3])) if len(r.rects) else None)
+        gts.append([rectangle_corners(g[:2], float(g[4]), float(g[2]), float(g[3]))
+                    for g in frame_rects(dataset.read_record(root, fid))])
+    return cornell_accuracy(preds, gts)
+
+
+def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True) -> dict:
+    out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
+    out.mkdir(parents=True, exist_ok=True)
+    last = out / "last.pt"
+    torch.manual_seed(cfg.seed)
+    model_cfg = cfg.model_config()
+    if cfg.folds:
+        train_frames, held_out = folds(roots, cfg.folds, cfg.fold, cfg.split_by, cfg.seed)
+    else:
+        train_frames = [(r, f) for r in roots for f in dataset.split_ids(r, "train")]
+        held_out = [(r, f) for r in roots for f in dataset.split_ids(r, "val")]
+    if not held_out:
+        raise dataset.DatasetError("no held-out frames to validate on; make more frames or change --splits")
+    val_frames = held_out if cfg.folds else held_out[:cfg.val_frames]
+    samples = RectSamples(train_frames, model_cfg.rgbd, cfg.crop, cfg.seed)
+    model = MSGD(model_cfg)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    start, best, history = 0, -1.0, []
+    if last.exists():
+        if not resume:
+            raise ValueError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
+        ck = torch.load(last, map_location="cpu", weights_only=True)
+        if ck["train_config"] != cfg.to_dict():
+            raise ValueError(f"{out} holds a run with another training config; use a new --out")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        start, best, history = ck["epoch"] + 1, ck["best"], ck["history"]
+        samples.rng.bit_generator.state = ck["sample_rng"]
+        torch.set_rng_state(ck["torch_rng"])
+    (out / "train_config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    loss_fn = MSGDLoss(model_cfg)
+    total = cfg.epochs * cfg.iters
+    with torch.no_grad():
+        shapes = [m.shape[2:] for m in model.eval()(torch.zeros(1, 4 if model_cfg.rgbd else 3, cfg.crop, cfg.crop))]
+    groups = anchor_groups(shapes, (cfg.crop, cfg.crop), model_cfg)
+    for epoch in range(start, cfg.epochs):
+        model.train()
+        t0, sums = time.perf_counter(), {}
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=cfg.iters, desc=f"msgd epoch {epoch + 1}/{cfg.epochs}", unit="batch")
+        for i in range(cfg.iters):
+            step = epoch * cfg.iters + i
+            for g in opt.param_groups:
+                g["lr"] = cfg.lr * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * step / total)))
+            images, rects = samples.batch(cfg.batch)
+            loss, parts = loss_fn(model(images), groups, rects)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            for k, v in parts.items():
+                sums[k] = sums.get(k, 0.0) + v / cfg.iters
+            if bar:
+                bar.set_postfix({k: f"{v:.3f}" for k, v in parts.items()})
+                bar.update(1)
+        if bar:
+            bar.close()
+        acc = cornell_on(model, val_frames)
+        row = {"epoch": epoch + 1, **sums, "cornell_accuracy": acc["cornell_accuracy"],
+               "seconds": time.perf_counter() - t0}
+        history.append(row)
+        keep = cfg.folds or acc["cornell_accuracy"] > best  # folds: the last epoch, never chosen on the test
+        if keep:
+            best = max(best, acc["cornell_accuracy"])
+            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **acc, "train_config": cfg.to_dict()})
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch, "best": best,
+                    "history": history, "train_config": cfg.to_dict(), "sample_rng": samples.rng.bit_generator.state,
+                    "torch_rng": torch.get_rng_state()}, out / "last.tmp")
+        (out / "last.tmp").replace(last)
+        _write_log(out, history)
+        if cfg.folds and epoch + 1 == cfg.epochs:
+            (out / "fold.json").write_text(json.dumps({"fold": cfg.fold, "folds": cfg.folds, "split_by": cfg.split_by,
+                                                       "test_frames": len(held_out), **acc}, indent=2))
+    return {"epochs_run": len(history), "best": best, "history": history, "weights": str(out / "best.pt")}
+
+
+def _write_log(out: Path, history: list[dict]) -> None:
+    with open(out / "log.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(history[0]))
+        w.writeheader()
+        w.writerows(history)
+    from experiments.plots import plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    for k in ("grasp", "background", "box"):
+        if k in history[0]:
+            axes[0].plot(epochs, [h[k] for h in history], label=k)
+    axes[0].set(xlabel="epoch", ylabel="train loss", title="losses")
+    axes[0].legend()
+    axes[1].plot(epochs, [np.nan if h["cornell_accuracy"] is None else h["cornell_accuracy"] for h in history],
+                 label="Cornell accuracy (held out)")
+    axes[1].set(xlabel="epoch", ylim=(0, 1.03), title="held-out frames")
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(out / "training.png")
+    plt.close(fig)
