@@ -71,6 +71,19 @@ def test_yolox_loss_falls_on_a_tiny_overfit_set(name):
     assert set(parts) == {"box", "obj", "cls"} and losses[-1] < 0.35 * losses[0]
 
 
+@pytest.mark.parametrize("name", ["csam-yolov8-n", "yolox-shrink-n"])
+def test_seed_yolo_variants_run_alike_in_onnx_runtime(name):
+    from detector.yolo.infer import detect
+    from detector.yolo.onnx_backend import OnnxDetector
+
+    torch.manual_seed(0)
+    model = Detector(ModelConfig.from_name(name, num_classes=2, class_ids=(9, 12))).eval()
+    image = (np.random.default_rng(0).random((64, 96, 3)) * 255).astype(np.uint8)
+    a, b = detect(model, image, conf=0.0), detect(OnnxDetector(model, threads=1), image, conf=0.0)
+    assert len(a.scores) and np.allclose(a.scores, b.scores, atol=1e-3) and np.allclose(a.boxes, b.boxes, atol=1e-2)
+    assert set(a.classes) <= {9, 12}
+
+
 def test_anchor_sides_follow_s4():
     sides = MSGDConfig().anchor_sides
     assert [round(a) for a, _ in sides] == [28, 56, 112, 224, 373]  # A_1 alpha^log2(x_i / x_1)
@@ -160,7 +173,7 @@ def test_msgd_bad_input_and_config_errors():
 def test_msgd_trains_in_folds_and_resumes(tmp_path):
     from detector.msgd.data import folds
     from detector.msgd.train import MSGDTrainConfig, train_msgd
-    from detector.msgd.weights import load_weights
+    from detector.weights_file import MSGD, load_weights
     from experiments.datagen import DatagenSpec, generate
     from sim.config import SceneConfig
 
@@ -177,7 +190,7 @@ def test_msgd_trains_in_folds_and_resumes(tmp_path):
         MSGDTrainConfig(data=str(data), out="x", folds=5, split_by="scene")
     cfg = MSGDTrainConfig(data=str(data), out=str(tmp_path / "run"), epochs=1, iters=2, batch=2, crop=64, folds=5)
     first = train_msgd(cfg, progress=False)
-    assert (tmp_path / "run" / "fold.json").exists() and load_weights(tmp_path / "run" / "best.pt").cfg.rgbd
+    assert (tmp_path / "run" / "fold.json").exists() and load_weights(tmp_path / "run" / "best.pt", MSGD).cfg.rgbd
     with pytest.raises(ValueError, match="--resume"):
         train_msgd(cfg, progress=False)
     assert train_msgd(cfg, resume=True, progress=False)["history"] == first["history"]

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import torch
 
+from detector.weights_file import load_weights, save_weights
 from detector.yolo.assigner import TaskAlignedAssigner
 from detector.yolo.config import ModelConfig
 from detector.yolo.infer import detect, nms
 from detector.yolo.loss import DetectionLoss, Targets
 from detector.yolo.model import Detector, anchor_points, count_parameters
-from detector.yolo.weights import load_weights, save_weights
 
 # Tiny tensors: one thread is fastest, and immune to a busy machine's thread contention.
 torch.set_num_threads(1)
@@ -110,6 +110,8 @@ def test_weights_round_trip_and_bad_files(tmp_path):
         load_weights(tmp_path / "foreign.pt")
     with pytest.raises(ValueError, match="no weights at"):
         load_weights(tmp_path / "missing.pt")
+    with pytest.raises(ValueError, match="not a binpick-msgd-1 one"):
+        load_weights(path, "binpick-msgd-1")
 
 
 def test_soe_variant_trains_with_grasp_targets():

@@ -58,6 +58,8 @@ def _block(c_in: int, mid: int, c_out: int, n: int, s: int) -> nn.Sequential:
 
 
 class MSGD(nn.Module):
+    WEIGHTS_FORMAT = "binpick-msgd-1"
+
     def __init__(self, cfg: MSGDConfig) -> None:
         super().__init__()
         self.cfg = cfg

@@ -8,9 +8,8 @@ from pathlib import Path
 
 from detector.candidates import GraspCandidate
 from detector.msgd.infer import predict
-from detector.msgd.weights import load_weights
+from detector.weights_file import MSGD, WEIGHTS_DIR, load_weights
 from detector.yolo.proposer import recipe
-from detector.yolo.weights import WEIGHTS_DIR
 from experiments.dataset import rectangle_corners
 from sim.camera import Frame
 from sim.robot import JAW_MARGIN_M
@@ -24,7 +23,7 @@ class MSGDProposer:
     def __init__(self, *, weights: str | None = None, top: int = 5) -> None:
         if top < 1:
             raise ValueError(f"top must be >= 1, got {top}")
-        self.net = load_weights(Path(weights) if weights else WEIGHTS_DIR / "msgd.pt")
+        self.net = load_weights(Path(weights) if weights else WEIGHTS_DIR / "msgd.pt", MSGD)
         self.top, self.label, self.backend = top, self.net.cfg.label, "torch"
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
 

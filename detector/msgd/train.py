@@ -9,7 +9,6 @@ chosen on the held-out fold), and `fold.json` holds its Cornell accuracy with S4
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -17,7 +16,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from detector.msgd.anchors import anchor_groups
@@ -26,7 +24,8 @@ from detector.msgd.data import SPLIT_BY, RectSamples, folds
 from detector.msgd.infer import predict
 from detector.msgd.loss import MSGDLoss
 from detector.msgd.model import MSGD
-from detector.msgd.weights import save_weights
+from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
+from detector.weights_file import save_weights
 from experiments import dataset
 from experiments.evaluation import cornell_accuracy
 
@@ -94,7 +93,6 @@ def cornell_on(model: MSGD, frames: list[tuple[Path, str]]) -> dict:
 def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True) -> dict:
     out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     out.mkdir(parents=True, exist_ok=True)
-    last = out / "last.pt"
     torch.manual_seed(cfg.seed)
     model_cfg = cfg.model_config()
     if cfg.folds:
@@ -109,17 +107,9 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
     model = MSGD(model_cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     start, best, history = 0, -1.0, []
-    if last.exists():
-        if not resume:
-            raise ValueError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
-        ck = torch.load(last, map_location="cpu", weights_only=True)
-        if ck["train_config"] != cfg.to_dict():
-            raise ValueError(f"{out} holds a run with another training config; use a new --out")
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        start, best, history = ck["epoch"] + 1, ck["best"], ck["history"]
-        samples.rng.bit_generator.state = ck["sample_rng"]
-        torch.set_rng_state(ck["torch_rng"])
+    state = load_checkpoint(out, cfg.to_dict(), resume, model, opt, samples.rng)
+    if state is not None:
+        start, best, history = state["epoch"] + 1, state["best"], state["history"]
     (out / "train_config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     loss_fn = MSGDLoss(model_cfg)
     total = cfg.epochs * cfg.iters
@@ -159,35 +149,9 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
         if keep:
             best = max(best, acc["cornell_accuracy"])
             save_weights(model, out / "best.pt", {"epoch": epoch + 1, **acc, "train_config": cfg.to_dict()})
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch, "best": best,
-                    "history": history, "train_config": cfg.to_dict(), "sample_rng": samples.rng.bit_generator.state,
-                    "torch_rng": torch.get_rng_state()}, out / "last.tmp")
-        (out / "last.tmp").replace(last)
-        _write_log(out, history)
+        save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng, {"epoch": epoch, "best": best, "history": history})
+        write_training_log(out, history, ("grasp", "background", "box"), ("cornell_accuracy",))
         if cfg.folds and epoch + 1 == cfg.epochs:
             (out / "fold.json").write_text(json.dumps({"fold": cfg.fold, "folds": cfg.folds, "split_by": cfg.split_by,
                                                        "test_frames": len(held_out), **acc}, indent=2))
     return {"epochs_run": len(history), "best": best, "history": history, "weights": str(out / "best.pt")}
-
-
-def _write_log(out: Path, history: list[dict]) -> None:
-    with open(out / "log.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(history[0]))
-        w.writeheader()
-        w.writerows(history)
-    from experiments.plots import plt
-
-    epochs = [h["epoch"] for h in history]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for k in ("grasp", "background", "box"):
-        if k in history[0]:
-            axes[0].plot(epochs, [h[k] for h in history], label=k)
-    axes[0].set(xlabel="epoch", ylabel="train loss", title="losses")
-    axes[0].legend()
-    axes[1].plot(epochs, [np.nan if h["cornell_accuracy"] is None else h["cornell_accuracy"] for h in history],
-                 label="Cornell accuracy (held out)")
-    axes[1].set(xlabel="epoch", ylim=(0, 1.03), title="held-out frames")
-    axes[1].legend()
-    fig.tight_layout()
-    fig.savefig(out / "training.png")
-    plt.close(fig)

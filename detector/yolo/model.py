@@ -101,6 +101,8 @@ class DetectHead(nn.Module):
 class Detector(nn.Module):
     """forward(images) -> per-level maps (B, 4 * reg_max + num_classes, H / s, W / s)."""
 
+    WEIGHTS_FORMAT = "binpick-yolo-1"
+
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.cfg = cfg
@@ -136,14 +138,8 @@ def check_images(images: torch.Tensor) -> None:
 
 def anchor_points(maps: list[torch.Tensor], strides) -> tuple[torch.Tensor, torch.Tensor]:
     """Cell centres (A, 2) in px and their strides (A, 1) for the levels' maps."""
-    points, stride_list = [], []
-    for m, s in zip(maps, strides, strict=True):
-        h, w = m.shape[2:]
-        yy, xx = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32),
-                                indexing="ij")
-        points.append(torch.stack([(xx + 0.5) * s, (yy + 0.5) * s], -1).reshape(-1, 2))
-        stride_list.append(torch.full((h * w, 1), float(s)))
-    return torch.cat(points), torch.cat(stride_list)
+    cells, stride_list = grid_cells(maps, strides)
+    return (cells + 0.5) * stride_list, stride_list
 
 
 def flatten(maps: list[torch.Tensor], cfg: ModelConfig) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:

@@ -27,9 +27,9 @@ from detector.classical.depth_repair import repair_depth
 from detector.classical.suction import MIN_CONFIDENCE, pick_order
 from detector.classical_proposer import mask_grasp, support_heights
 from detector.lifting import centre_depth
+from detector.weights_file import WEIGHTS_DIR, load_weights
 from detector.yolo.infer import Detections, detect
 from detector.yolo.onnx_backend import runner
-from detector.yolo.weights import WEIGHTS_DIR, load_weights
 from sim.camera import Frame
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane

@@ -4,7 +4,6 @@ CSV log and PNG plots.  Seeded: the same config trains the same weights."""
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -12,15 +11,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 
+from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
+from detector.weights_file import save_weights
 from detector.yolo.config import ModelConfig, SOEConfig
 from detector.yolo.data import DetectionSamples, dataset_class_ids
 from detector.yolo.infer import detect
 from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
-from detector.yolo.weights import save_weights
 from detector.yolo.yolox import YOLOXLoss
 from experiments import dataset
 from experiments.evaluation import coco_metrics
@@ -107,7 +106,6 @@ def validate(model: Detector, roots: list[Path], split: str, limit: int) -> dict
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     out.mkdir(parents=True, exist_ok=True)
-    last = out / "last.pt"
     torch.manual_seed(cfg.seed)
     class_ids = dataset_class_ids(roots)
     model_cfg = cfg.model_config(num_classes=len(class_ids), class_ids=class_ids)
@@ -119,17 +117,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             raise dataset.DatasetError(f"{root} has no validation frames; make more frames or change --splits")
     iters = cfg.iters or max(1, math.ceil(len(samples) / cfg.batch))
     start, best, stale, history = 0, -1.0, 0, []
-    if last.exists():
-        if not resume:
-            raise ValueError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
-        ck = torch.load(last, map_location="cpu", weights_only=True)
-        if ck["train_config"] != cfg.to_dict():
-            raise ValueError(f"{out} holds a run with another training config; use a new --out")
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        start, best, stale, history = ck["epoch"] + 1, ck["best"], ck["stale"], ck["history"]
-        samples.rng.bit_generator.state = ck["sample_rng"]
-        torch.set_rng_state(ck["torch_rng"])
+    state = load_checkpoint(out, cfg.to_dict(), resume, model, opt, samples.rng)
+    if state is not None:
+        start, best, stale, history = state["epoch"] + 1, state["best"], state["stale"], state["history"]
     (out / "train_config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     loss_fn = (YOLOXLoss(model_cfg.num_classes, model_cfg.strides, model_cfg.box_decode) if model_cfg.yolox_head
                else DetectionLoss(model_cfg))
@@ -174,33 +164,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             save_weights(model, out / "best.pt", {"epoch": epoch + 1, **metrics, "train_config": cfg.to_dict()})
         else:
             stale += 1
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch, "best": best,
-                    "stale": stale, "history": history, "train_config": cfg.to_dict(),
-                    "sample_rng": samples.rng.bit_generator.state, "torch_rng": torch.get_rng_state()},
-                   out / "last.tmp")
-        (out / "last.tmp").replace(last)
-        _write_log(out, history)
+        save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng,
+                        {"epoch": epoch, "best": best, "stale": stale, "history": history})
+        write_training_log(out, history, ("box", "cls", "dfl", "obj", "bd", "grasp", "cons"),
+                           ("map50", "map50_95", "ap_small", "ap_rho_small"))
     return {"epochs_run": len(history), "best_fitness": best, "history": history, "weights": str(out / "best.pt")}
-
-
-def _write_log(out: Path, history: list[dict]) -> None:
-    with open(out / "log.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(history[0]))
-        w.writeheader()
-        w.writerows(history)
-    from experiments.plots import plt
-
-    epochs = [h["epoch"] for h in history]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for k in ("box", "cls", "dfl", "obj", "bd", "grasp", "cons"):
-        if k in history[0]:
-            axes[0].plot(epochs, [h[k] for h in history], label=k)
-    axes[0].set(xlabel="epoch", ylabel="train loss", title="losses")
-    axes[0].legend()
-    for k in ("map50", "map50_95", "ap_small", "ap_rho_small"):
-        axes[1].plot(epochs, [np.nan if h[k] is None else h[k] for h in history], label=k)
-    axes[1].set(xlabel="epoch", ylabel="validation", ylim=(0, 1.03), title="validation metrics")
-    axes[1].legend()
-    fig.tight_layout()
-    fig.savefig(out / "training.png")
-    plt.close(fig)

@@ -1,0 +1,59 @@
+"""Weights files of binpick's networks: {"format", "config", "state_dict", "extra"} saved with
+torch.save in half precision (a nano model near 6 MB), read with torch.load(weights_only=True).
+
+Formats: "binpick-yolo-1" (the YOLO family, detector.yolo) and "binpick-msgd-1" (S4's grasp-
+rectangle detector, detector.msgd); each network class names its format in WEIGHTS_FORMAT.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import nn
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+YOLO, MSGD = "binpick-yolo-1", "binpick-msgd-1"
+
+
+def _builders() -> dict:
+    from detector.msgd.config import MSGDConfig
+    from detector.msgd.model import MSGD as MSGDNet
+    from detector.yolo.config import ModelConfig
+    from detector.yolo.model import Detector
+
+    return {YOLO: lambda c: Detector(ModelConfig.from_dict(c)), MSGD: lambda c: MSGDNet(MSGDConfig.from_dict(c))}
+
+
+def save_weights(model: nn.Module, path: Path, extra: dict | None = None) -> None:
+    """Write a network (with .cfg and WEIGHTS_FORMAT) and `extra` (how it was trained) to `path`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().half() if v.is_floating_point() else v.detach().clone()
+             for k, v in model.state_dict().items()}
+    torch.save({"format": model.WEIGHTS_FORMAT, "config": model.cfg.to_dict(), "state_dict": state,
+                "extra": extra or {}}, path)
+
+
+def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
+    """The network of format `kind` a weights file describes, in eval mode, with `weights_extra`;
+    a missing, foreign, corrupt or other-kind file is a ValueError."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no weights at {path}; train them with `binpick train` (see README)")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises several types for a damaged file
+        raise ValueError(f"{path} is not a readable weights file ({type(e).__name__})") from None
+    builders = _builders()
+    if not isinstance(blob, dict) or blob.get("format") not in builders:
+        raise ValueError(f"{path} is not a binpick detector weights file (formats {', '.join(builders)})")
+    if blob["format"] != kind:
+        raise ValueError(f"{path} holds a {blob['format']} network, not a {kind} one")
+    try:
+        model = builders[kind](blob["config"])
+        model.load_state_dict(blob["state_dict"])
+    except (RuntimeError, TypeError, ValueError) as e:
+        raise ValueError(f"{path} does not fit its own config: {str(e).splitlines()[0]}") from None
+    model.weights_extra = blob.get("extra", {})  # how it was trained: epoch, metrics, train_config
+    return model.eval()
