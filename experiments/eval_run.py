@@ -103,6 +103,7 @@ def _threshold_rows(t: dict | None) -> list[tuple[str, str]]:
     return [("at the proposer's threshold: precision / recall / F1 (IoU 0.5)",
              f"{_f(t['precision'])} / {_f(t['recall'])} / {_f(t['f1'])}"),
             ("mean IoU of true positives", _f(t["mean_iou"])),
+            ("true positives' box area / ground truth's", _f(t.get("area_ratio"))),
             ("boxes (false)", f"{t['boxes']} ({t['false_boxes']})"),
             ("frames with every part found once and no false box", _f(t["frames_exact"]))]
 

@@ -98,15 +98,16 @@ def operating_point(gt: dict, detections: list[dict], iou: float = 0.5) -> dict:
 
     Per image and class, detections (by score) take the unmatched ground truth they overlap most
     at IoU >= `iou`.  Returns precision, recall, F1, the mean IoU of the true positives, the
-    number of boxes and of false boxes (S1 Table II), and `frames_exact`: the share of images
-    whose every part is found once with no false box (S2's detection success per round)."""
+    number of boxes and of false boxes (S1 Table II), `area_ratio`: the mean area of a true
+    positive over its ground truth's (S1's claim of smaller boxes), and `frames_exact`: the share
+    of images whose every part is found once with no false box (S2's detection success per round)."""
     gt_by, det_by = {}, {}
     for a in gt["annotations"]:
         gt_by.setdefault(a["image_id"], []).append(a)
     for d in detections:
         det_by.setdefault(d["image_id"], []).append(d)
     tp = fp = 0
-    ious, exact = [], []
+    ious, ratios, exact = [], [], []
     for im in gt["images"]:
         truths, dets = gt_by.get(im["id"], []), sorted(det_by.get(im["id"], []), key=lambda d: -d["score"])
         used = [False] * len(truths)
@@ -124,6 +125,8 @@ def operating_point(gt: dict, detections: list[dict], iou: float = 0.5) -> dict:
             else:
                 used[best] = True
                 ious.append(best_iou)
+                truth_area = truths[best]["bbox"][2] * truths[best]["bbox"][3]
+                ratios.append(d["bbox"][2] * d["bbox"][3] / max(truth_area, 1e-9))
         tp += sum(used)
         fp += fp_here
         exact.append(all(used) and fp_here == 0)
@@ -132,7 +135,8 @@ def operating_point(gt: dict, detections: list[dict], iou: float = 0.5) -> dict:
     recall = tp / n_gt if n_gt else float("nan")
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
     return {"precision": precision, "recall": recall, "f1": f1, "mean_iou": float(np.mean(ious)) if ious else 0.0,
-            "boxes": tp + fp, "false_boxes": fp, "frames_exact": float(np.mean(exact)) if exact else float("nan")}
+            "area_ratio": float(np.mean(ratios)) if ratios else float("nan"), "boxes": tp + fp,
+            "false_boxes": fp, "frames_exact": float(np.mean(exact)) if exact else float("nan")}
 
 
 def _xyxy(bbox) -> tuple[float, float, float, float]:

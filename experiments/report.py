@@ -133,11 +133,12 @@ def _table(title: str, head: list[str], rows: list[list], out: Path, name: str) 
 
 def _at_threshold(evals: list[dict], out: Path) -> list[str]:
     """S1 Table II, S2 Table I, S3 Table 3: counts at the proposer's own threshold, IoU 0.5."""
-    head = ["proposer", "data", "precision", "recall", "F1", "IoU (TP mean)", "mAP50", "boxes (false)",
-            "frames all found, no false box"]
+    head = ["proposer", "data", "precision", "recall", "F1", "IoU (TP mean)", "box area / truth", "mAP50",
+            "boxes (false)", "frames all found, no false box"]
     rows = [[_name(e), f"{Path(e['data']).name}/{e['split']}", *(_f(t[k], 3) for k in ("precision", "recall", "f1",
                                                                                           "mean_iou")),
-             _f(e["map50"], 3), f"{t['boxes']} ({t['false_boxes']})", _f(t["frames_exact"], 3)]
+             _f(t.get("area_ratio"), 3), _f(e["map50"], 3), f"{t['boxes']} ({t['false_boxes']})",
+             _f(t["frames_exact"], 3)]
             for e in evals if (t := e.get("at_threshold"))]
     return _table("Detection at the proposer's threshold (IoU 0.5)", head, rows, out, "at_threshold.csv")
 

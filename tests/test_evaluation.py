@@ -49,7 +49,7 @@ def test_operating_point_counts_hand_made_matches():
     assert (m["boxes"], m["false_boxes"]) == (4, 2)
     assert m["precision"] == pytest.approx(0.5) and m["recall"] == pytest.approx(2 / 3)
     assert m["f1"] == pytest.approx(2 * 0.5 * (2 / 3) / (0.5 + 2 / 3))
-    assert m["mean_iou"] == pytest.approx((1.0 + 0.6) / 2)
+    assert m["mean_iou"] == pytest.approx((1.0 + 0.6) / 2) and m["area_ratio"] == pytest.approx(1.0)
     assert m["frames_exact"] == 0.0
     assert operating_point(gt, [dets[0], dets[3], {**dets[2], "category_id": 2}])["frames_exact"] == 1.0
 

@@ -243,3 +243,28 @@ def test_s2_stage_picks_confident_bags_largest_mask_first():
         lab = next(lab for lab in labels if tuple(lab.box) == c.box)
         assert mask_iou(c.mask, frame.seg == lab.instance) > 0.5
 
+
+
+def test_report_tables_of_the_seed_systems(tmp_path):
+    """S3 Table 4 from bits-v0 trials (the oracle knows every class: detection 100%), S4's
+    cross-validation table from fold runs."""
+    from detector.msgd.train import MSGDTrainConfig, train_msgd
+    from experiments.datagen import DatagenSpec, generate
+    from experiments.report import write_report
+    from experiments.trials import TrialSpec, run_trials
+    from sim.config import SCENES, SceneConfig
+
+    run_trials(TrialSpec(scene="bits-v0", scene_config=SCENES["bits-v0"], proposer="oracle"), 4, tmp_path / "bits",
+               progress=False)
+    data = tmp_path / "data"
+    generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=1, width=128, height=96), frames=6, seed=2),
+             data, progress=False)
+    for k in (0, 1):
+        train_msgd(MSGDTrainConfig(data=str(data), out=str(tmp_path / f"cv{k}"), epochs=1, iters=1, batch=2, crop=64,
+                                   folds=2, fold=k), progress=False)
+    text = write_report([tmp_path / "bits", tmp_path / "cv0", tmp_path / "cv1"], tmp_path / "rep")
+    bits = text.split("(S3 Table 4)")[1].splitlines()[4]
+    assert bits.startswith("| oracle | bits-v0 | 4 | 100.0 |")
+    cv = text.split("(S4 Tables 2 and 5)")[1].splitlines()[4]
+    assert cv.startswith("| msgd | data | image-wise | 1 epochs x 1 iters | 2 of 2 |")
+    assert (tmp_path / "rep" / "bits.csv").is_file() and (tmp_path / "rep" / "cross_validation.csv").is_file()
