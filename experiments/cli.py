@@ -212,7 +212,7 @@ def _cmd_eval(args) -> int:
     metrics = evaluate(args.proposer, args.data, args.split, args.out,
                        _proposer_args(args))
     print(metrics["table"])
-    print(f"metrics in {args.out}/ (metrics.json, metrics.md, pr_curve.png, ap_by_size.png)")
+    print(f"metrics in {args.out}/ (metrics.json, metrics.md, pr_curve.png, ap_by_size.png, examples.png)")
     return 0
 
 

@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from detector.proposer import describe, make_proposer
-from experiments import dataset, evaluation, plots
+from experiments import dataset, evaluation, pictures, plots
 from experiments.results import write_json_atomic, write_text_atomic
+
+EXAMPLES = 4  # frames drawn with their proposals in examples.png
 
 
 def _candidate_rect(c, frame) -> np.ndarray:
@@ -37,7 +39,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         rects_of.setdefault(a["image_id"], []).extend(np.array(r) for r in a["grasp_rects"])
     proposer = make_proposer(proposer_name, **(proposer_args or {}))
     out.mkdir(parents=True, exist_ok=True)
-    detections, latencies, top_rects, gt_rects, err_px, err_mm = [], [], [], [], [], []
+    detections, latencies, top_rects, gt_rects, err_px, err_mm, examples = [], [], [], [], [], [], []
     boxed = False
     for fid in ids:
         frame = dataset.load_frame(root, fid)
@@ -57,6 +59,8 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
                     e = float(np.hypot(c.u - match.center_uv[0], c.v - match.center_uv[1]))
                     err_px.append(e)
                     err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
+        if len(examples) < EXAMPLES:
+            examples.append(pictures.proposals_image(frame, candidates))
         top = candidates[0] if candidates else None
         top_rects.append(None if top is None else top.rect if top.rect is not None else _candidate_rect(top, frame))
         gt_rects.append(rects_of.get(image_id, []))
@@ -84,6 +88,8 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         H, W = dataset.load_frame(root, ids[0]).shape
         metrics["network"] = profile(net, H, W, backend=getattr(proposer, "backend", "torch"))
     title = f"{proposer_name} on {root.name}/{split}"
+    titles = [f"{proposer_name}, frame {fid}" for fid in ids[:len(examples)]]
+    pictures.write_png(out / "examples.png", pictures.contact_sheet(examples, titles))
     plots.pr_curves(metrics["pr_curve"], out / "pr_curve.png", title)
     plots.ap_by_size(metrics["ap_by_size"], out / "ap_by_size.png", title)
     write_json_atomic(out / "metrics.json", metrics)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import cv2
@@ -57,6 +58,35 @@ def labelled_rgb(frame: Frame, labels: list[PartLabel], chosen: tuple[float, flo
         p1 = (int(round(u + d[0])), int(round(v + d[1])))
         cv2.line(img, p0, p1, (255, 0, 0), 2)
         cv2.circle(img, (int(round(u)), int(round(v))), 3, (255, 0, 0), -1)
+    return img
+
+
+def proposals_image(frame: Frame, candidates, top: int = 5) -> np.ndarray:
+    """RGB with the ground-truth boxes (thin green), the first `top` candidates' boxes (blue, with
+    class and score), masks (tinted) and grasp rectangles (magenta), and the best candidate's jaw
+    (red line: centre and opening)."""
+    from sim.classes import CLASS_NAMES
+
+    img = np.ascontiguousarray(frame.rgb.copy())
+    for lab in frame.labels or ():
+        if lab.box is not None:
+            x0, y0, x1, y1 = lab.box
+            cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (0, 200, 0), 1)
+    for c in reversed(candidates[:top]):
+        if c.mask is not None:
+            img[c.mask] = (0.6 * img[c.mask] + 0.4 * np.array([0, 120, 255])).astype(np.uint8)
+        if c.rect is not None:
+            cv2.polylines(img, [np.round(c.rect).astype(np.int32)], True, (255, 0, 255), 1, cv2.LINE_AA)
+        if c.box is not None:
+            x0, y0, x1, y1 = (int(round(b)) for b in c.box)
+            cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (40, 120, 255), 1)
+            name = CLASS_NAMES[c.class_id] if 0 <= c.class_id < len(CLASS_NAMES) else "?"
+            score = c.score if c.confidence is None else c.confidence
+            cv2.putText(img, f"{name} {score:.2f}", (x0, max(y0 - 3, 10)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                        (40, 120, 255), 1, cv2.LINE_AA)
+    if candidates:
+        best = candidates[0]
+        return labelled_rgb(dataclasses.replace(frame, rgb=img), [], (best.u, best.v, best.angle, best.width_px))
     return img
 
 
