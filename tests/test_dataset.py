@@ -163,5 +163,5 @@ def test_stats_and_report(tiny, tmp_path):
     evaluate("classical", root, "train", tmp_path / "ev")
     text = write_report([tmp_path / "ev"], tmp_path / "rep")
     assert "classical" in text and (tmp_path / "rep" / "pareto.png").exists()
-    with pytest.raises(ValueError, match="neither a trial run"):
+    with pytest.raises(ValueError, match="holds no trial run"):
         write_report([tmp_path / "st"], tmp_path / "rep2")

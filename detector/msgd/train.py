@@ -4,7 +4,8 @@
 Without folds the datasets' train splits train and their val splits validate, and the best
 epoch's weights are kept.  With `folds` (S4's 5-fold cross-validation) one fold of all their
 frames is held out (image-wise or object-wise), the last epoch's weights are kept (nothing is
-chosen on the held-out fold), and `fold.json` holds its Cornell accuracy with S4's sweeps.
+chosen on the held-out fold), and `fold.json` holds their Cornell accuracy on the whole fold,
+with S4's sweeps (the epochs' log shows the first `val_frames` of it).
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
         held_out = [(r, f) for r in roots for f in dataset.split_ids(r, "val")]
     if not held_out:
         raise dataset.DatasetError("no held-out frames to validate on; make more frames or change --splits")
-    val_frames = held_out if cfg.folds else held_out[:cfg.val_frames]
+    val_frames = held_out[:cfg.val_frames]  # each epoch; a fold's whole held-out set at its end
     samples = RectSamples(train_frames, model_cfg.rgbd, cfg.crop, cfg.seed)
     model = MSGD(model_cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -152,6 +153,7 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
         save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng, {"epoch": epoch, "best": best, "history": history})
         write_training_log(out, history, ("grasp", "background", "box"), ("cornell_accuracy",))
         if cfg.folds and epoch + 1 == cfg.epochs:
+            whole = cornell_on(model, held_out)
             (out / "fold.json").write_text(json.dumps({"fold": cfg.fold, "folds": cfg.folds, "split_by": cfg.split_by,
-                                                       "test_frames": len(held_out), **acc}, indent=2))
+                                                       "test_frames": len(held_out), **whole}, indent=2))
     return {"epochs_run": len(history), "best": best, "history": history, "weights": str(out / "best.pt")}
