@@ -51,8 +51,8 @@ class SOEConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class ModelConfig:
-    """variant: "yolov8" (heads on P3-P5), "yolov8-p2" (an extra stride-4 head) or
-    "soe-yolov8" (S0: the P2 head with the enhancements of `soe`) or "csam-yolov8" (S3: YOLOv8 with
+    """variant: "yolov8" (heads on P3-P5), "yolov8-p2" (an extra stride-4 head),
+    "soe-yolov8" (S0: the P2 head with the enhancements of `soe`), "csam-yolov8" (S3: YOLOv8 with
     channel-then-spatial attention on P3 before the head), "yolox" or "yolox-shrink" (S1: a YOLOX
     decoupled head with objectness, the plain or the shrinking box decode).  scale: "n" or "s".
     num_classes: detected classes.  class_ids: the global class id (sim.classes) of each

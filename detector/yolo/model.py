@@ -1,5 +1,6 @@
-"""YOLOv8-style anchor-free detector: backbone, PAN neck (optionally down to P2), decoupled
-DFL head.  Input (B, 3, H, W) float in [0, 1], H and W multiples of 32."""
+"""YOLOv8-style anchor-free detector: backbone, PAN neck (optionally down to P2), optional S0
+enhancement or S3 attention, and a decoupled DFL head (or S1's YOLOX head).  Input (B, 3, H, W)
+float in [0, 1], H and W multiples of 32."""
 
 from __future__ import annotations
 
@@ -99,7 +100,8 @@ class DetectHead(nn.Module):
 
 
 class Detector(nn.Module):
-    """forward(images) -> per-level maps (B, 4 * reg_max + num_classes, H / s, W / s)."""
+    """forward(images) -> per-level maps (B, 4 * reg_max + num_classes + aux, H / s, W / s), or for
+    the YOLOX heads (B, 4 + 1 + num_classes, H / s, W / s) (detector.yolo.yolox)."""
 
     WEIGHTS_FORMAT = "binpick-yolo-1"
 

@@ -1,6 +1,6 @@
 """A trained YOLO-family detector behind the Proposer interface.
 
-The network gives boxes, classes and scores; the grasp inside each box comes from one of two
+The network gives boxes, classes and scores; the grasp inside each box comes from one of three
 stages (`grasp`):
   "mask": read off the depth: the pixels standing above the support plane form the part's
       mask, whose centre, PCA axis and width give (u, v, angle, width) as for the classical
@@ -47,7 +47,7 @@ def recipe(train: dict) -> str:
 
 class YOLOProposer:
     """model: the network's name ("csam-yolov8-n"); name: the proposer's, where it differs ("csam-yolo").
-    weights: a weights file (default: the shipped one for `model`).  backend: "torch" or
+    weights: a weights file (default: the shipped detector/weights/NAME.pt, NAME the proposer's).  backend: "torch" or
     "onnx" (ONNX Runtime, the `onnx` extra).  conf, iou: score threshold and NMS IoU.
     min_reliability: S0's boundary-reliability gate (default: the model's, 0.42).
     grasp: the stage that turns a box into a grasp, "mask", "aspect" (S1) or "suction" (S2).
