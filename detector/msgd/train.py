@@ -146,7 +146,8 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
         row = {"epoch": epoch + 1, **sums, "cornell_accuracy": acc["cornell_accuracy"],
                "seconds": time.perf_counter() - t0}
         history.append(row)
-        keep = cfg.folds or acc["cornell_accuracy"] > best  # folds: the last epoch, never chosen on the test
+        # Folds keep the last epoch (nothing chosen on the test); otherwise the best, the later on a tie.
+        keep = cfg.folds or acc["cornell_accuracy"] >= best
         if keep:
             best = max(best, acc["cornell_accuracy"])
             save_weights(model, out / "best.pt", {"epoch": epoch + 1, **acc, "train_config": cfg.to_dict()})

@@ -70,7 +70,7 @@ class YOLOProposer:
         self.runner = runner(self.net, backend)
         self.name, self.conf, self.iou, self.backend = name or model, conf, iou, backend
         self.min_reliability = min_reliability
-        label = self.net.cfg.label if self.name == model else f"{self.name} ({self.net.cfg.label})"
+        label = self.net.cfg.label if self.name == model else f"{self.name} ({self.net.cfg.label}, {grasp} stage)"
         self.label = label + (f" (gate {min_reliability:g})" if min_reliability is not None else "")
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
 
