@@ -71,7 +71,8 @@ class YOLOProposer:
         self.name, self.conf, self.iou, self.backend = name or model, conf, iou, backend
         self.min_reliability = min_reliability
         label = self.net.cfg.label if self.name == model else f"{self.name} ({self.net.cfg.label}, {grasp} stage)"
-        self.label = label + (f" (gate {min_reliability:g})" if min_reliability is not None else "")
+        self.label = label + (f" (gate {min_reliability:g})" if min_reliability is not None else "") + \
+            (f" (picks above {min_confidence:g})" if grasp == "suction" and min_confidence != MIN_CONFIDENCE else "")
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
 
     def reset(self, scene) -> None:
