@@ -268,3 +268,27 @@ def test_report_tables_of_the_seed_systems(tmp_path):
     cv = text.split("(S4 Tables 2 and 5)")[1].splitlines()[4]
     assert cv.startswith("| msgd | data | image-wise | 1 epochs x 1 iters | 2 of 2 |")
     assert (tmp_path / "rep" / "bits.csv").is_file() and (tmp_path / "rep" / "cross_validation.csv").is_file()
+
+
+@pytest.mark.parametrize("proposer, scene_id, seed", [("csam-yolo", "bits-v0", 2), ("yolox-shrink", "household-v0", 0),
+                                                      ("yolox", "household-v0", 0), ("msgd", "bin-v0", 0),
+                                                      ("bag-suction", "bags-v0", 0)])
+def test_shipped_seed_proposers_find_a_part_in_their_scene(proposer, scene_id, seed):
+    from detector.proposer import make_proposer
+    from sim.config import SCENES
+    from sim.labels import ground_truth
+    from sim.scene import Scene
+
+    scene = Scene(SCENES[scene_id])
+    try:
+        scene.reset(seed)
+        p = make_proposer(proposer)
+        p.reset(scene)
+        frame = scene.observe()
+        candidates = p.propose(frame)
+        labels = [lab for lab in ground_truth(scene, frame, scene.camera) if lab.box is not None]
+    finally:
+        scene.close()
+    assert candidates and p.label.startswith(proposer)
+    best = candidates[0]
+    assert any(lab.box[0] <= best.u <= lab.box[2] and lab.box[1] <= best.v <= lab.box[3] for lab in labels)
