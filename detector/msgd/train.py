@@ -77,17 +77,13 @@ class MSGDTrainConfig:
 
 def cornell_on(model: MSGD, frames: list[tuple[Path, str]]) -> dict:
     """Top-1 Cornell accuracy (and S4's sweeps) of the model on whole frames."""
-    from detector.msgd.data import frame_rects
-    from experiments.dataset import rectangle_corners
-
     preds, gts = [], []
     for root, fid in frames:
-        frame = dataset.load_frame(root, fid)
+        frame = dataset.load_frame(root, fid)  # carries its labeled parts
         r = predict(model, frame.rgb, frame.depth, top=1)
-        preds.append(rectangle_corners(r.rects[0, :2], float(r.rects[0, 4]), float(r.rects[0, 2]),
-                                       float(r.rects[0, 3])) if len(r.rects) else None)
-        gts.append([rectangle_corners(g[:2], float(g[4]), float(g[2]), float(g[3]))
-                    for g in frame_rects(dataset.read_record(root, fid))])
+        preds.append(dataset.rectangle_corners(r.rects[0, :2], float(r.rects[0, 4]), float(r.rects[0, 2]),
+                                               float(r.rects[0, 3])) if len(r.rects) else None)
+        gts.append([rect for lab in frame.labels for rect in dataset.grasp_rectangles(lab, frame.K)])
     return cornell_accuracy(preds, gts)
 
 
