@@ -21,10 +21,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from controllers.ik import ArmIK, rotation_angle, tool_down_pose
-from controllers.outcome import Attempt, Outcome, Phase
+from controllers.judge import RISE_M, Attempt, Failure, Outcome, Phase, judge_lift
 from detector.candidates import GraspPose
 from sim import robot
-from sim.scene import Scene
+from sim.errors import SimulationInvalid
+from sim.scene import Scene, check_simulation
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
 SUCTION_REACH_M = 0.032  # the needle takes hold of a surface it touches this close to its tip
@@ -69,12 +70,6 @@ class ExecutorConfig:
         if min(self.pregrasp_height, self.hold_s, self.speed, self.approach_speed, self.close_s,
                self.control_dt, self.waypoint_step) <= 0:
             raise ValueError("ExecutorConfig heights, speeds and times must be positive")
-
-
-class _Abort(Exception):
-    def __init__(self, outcome: Outcome, reason: str) -> None:
-        super().__init__(reason)
-        self.outcome, self.reason = outcome, reason
 
 
 def _limit_tilt(T: np.ndarray, max_tilt: float) -> np.ndarray:
@@ -167,20 +162,21 @@ class GraspExecutor:
             if hit.any():
                 k = int(np.argmax(hit))
                 m = self.scene.model
-                raise _Abort(Outcome.COLLISION, f"{m.geom(int(a[k])).name} touched {m.geom(int(b[k])).name}")
+                raise Failure(Outcome.COLLISION, f"{m.geom(int(a[k])).name} touched {m.geom(int(b[k])).name}")
 
     def _step(self, phase: Phase) -> None:
         m, d = self.scene.model, self.scene.data
         for _ in range(self.n_sub):
             mujoco.mj_step(m, d)
-        if not np.all(np.isfinite(d.qpos)) or any(w.number for w in d.warning):
-            bad = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
-            raise _Abort(Outcome.SIM_INVALID, f"simulation unstable in {phase.value}: {bad or 'non-finite state'}")
+        try:
+            check_simulation(m, d, f"in {phase.value}")
+        except SimulationInvalid as e:
+            raise Failure(Outcome.SIM_INVALID, str(e)) from None
         self._check_contacts()
         spent = self._phase_time.get(phase.value, 0.0) + self.n_sub * m.opt.timestep
         self._phase_time[phase.value] = spent
         if spent > self.config.phase_timeout_s:
-            raise _Abort(Outcome.TIMEOUT, f"{phase.value} ran past {self.config.phase_timeout_s:.1f} s")
+            raise Failure(Outcome.TIMEOUT, f"{phase.value} ran past {self.config.phase_timeout_s:.1f} s")
         if self._watch is not None:
             self._watch()
         if self.on_step is not None:
@@ -200,10 +196,10 @@ class GraspExecutor:
             T[:3, 3] = T_start[:3, 3] + s * (T_goal[:3, 3] - T_start[:3, 3])
             res = self.ik.solve(T, q, q_posture=q)
             if not res.converged:
-                raise _Abort(Outcome.IK_FAIL, f"IK did not converge ({res.pos_err * 1000:.1f} mm, "
+                raise Failure(Outcome.IK_FAIL, f"IK did not converge ({res.pos_err * 1000:.1f} mm, "
                                               f"{np.degrees(res.rot_err):.1f} deg)")
             if np.abs(res.q - q).max() > 0.5:
-                raise _Abort(Outcome.IK_FAIL, "IK path jumps between configurations")
+                raise Failure(Outcome.IK_FAIL, "IK path jumps between configurations")
             path.append(res.q)
             q = res.q
         return path
@@ -226,7 +222,7 @@ class GraspExecutor:
         while np.abs(self.q_arm - path[-1]).max() > self.config.settle_tol:
             if waited >= self.config.move_timeout_s:
                 if require_reach:
-                    raise _Abort(Outcome.TIMEOUT, f"{phase.value}: arm did not reach its target in time")
+                    raise Failure(Outcome.TIMEOUT, f"{phase.value}: arm did not reach its target in time")
                 break
             self._step(phase)
             waited += self.config.control_dt
@@ -258,7 +254,12 @@ class GraspExecutor:
         return left & right
 
     def _risen(self, part) -> bool:
-        return self.scene.part_pose(part)[2, 3] >= self._z0[part.index] + 0.05
+        return self.scene.part_pose(part)[2, 3] >= self._z0[part.index] + RISE_M
+
+    def _occluders_lifted(self) -> int:
+        """Occluders (labels, cables) risen RISE_M with the gripper."""
+        d = self.scene.data
+        return sum(float(d.xpos[b][2]) >= self._z0_clutter[b] + RISE_M for b in self.scene.clutter_body_ids)
 
     def _lifted(self) -> list[int]:
         pinched = self._pinched()
@@ -289,7 +290,7 @@ class GraspExecutor:
                 if dist < best_dist:
                     best, best_dist = by_flex[int(max(flexes))], dist
         if best is None:
-            raise _Abort(Outcome.MISSED, "the needle found no surface to hold")
+            raise Failure(Outcome.MISSED, "the needle found no surface to hold")
         g = m.body("gripper").id
         R_g, p_g = d.xmat[g].reshape(3, 3), d.xpos[g]
         eqs = sorted(self.suction_eqs[best.index], key=lambda e: -d.xpos[m.eq_obj2id[e]][2])  # the top face
@@ -319,7 +320,7 @@ class GraspExecutor:
         pull = float(np.linalg.norm(d.efc_force[rows].reshape(-1, 3).sum(axis=0))) if rows.any() else 0.0
         if pull > SUCTION_CAPACITY_N:
             self._release()
-            raise _Abort(Outcome.SLIP, f"suction let go during {phase.value} ({pull:.1f} N pull)")
+            raise Failure(Outcome.SLIP, f"suction let go during {phase.value} ({pull:.1f} N pull)")
 
     def _execute_suction(self, grasp: GraspPose, target: int | None, place_class: str | None) -> Attempt:
         cfg, cell, d = self.config, self.scene.cell, self.scene.data
@@ -354,13 +355,13 @@ class GraspExecutor:
             lifted = [p.index for p in self.scene.parts if self._risen(p)]
             attempt.lifted_instances = lifted
             if held_index not in lifted:
-                raise _Abort(Outcome.SLIP, "the bag did not come up with the needle")
-            self._judge_lift([held_index] + [i for i in lifted if i != held_index and cell.extracted(
+                raise Failure(Outcome.SLIP, "the bag did not come up with the needle")
+            judge_lift([held_index] + [i for i in lifted if i != held_index and cell.extracted(
                 self.scene, self.scene.parts[i])], target)
             held = self.scene.parts[held_index]
             if not cell.extracted(self.scene, held):
                 low = float(self.scene.flex_vertices(held)[:, 2].min())
-                raise _Abort(Outcome.SLIP, f"the bag caught on the way out (lowest point {low * 1000:.0f} mm, "
+                raise Failure(Outcome.SLIP, f"the bag caught on the way out (lowest point {low * 1000:.0f} mm, "
                                            f"needle tip {self._tip()[2] * 1000:.0f} mm)")
             phase = Phase.HOLD
             self._watch = lambda: self._suction_holds(Phase.HOLD)
@@ -368,7 +369,7 @@ class GraspExecutor:
                 self._step(phase)
             phase = Phase.TRANSPORT
             self._watch = lambda: self._suction_holds(Phase.TRANSPORT)
-            target_place = cell.place_target(self.scene, held, place_class or held.type.class_name)
+            target_place = cell.place_target(self.scene, held, place_class)
             high = max(cfg.transport_height, cell.transport_height)
             T_over = tool_down_pose(np.array([*target_place.xy, high]), yaw)
             self._move(phase, self._tcp_for_tip(T_over), cfg.speed, require_reach=False)
@@ -382,9 +383,9 @@ class GraspExecutor:
                 self._step(phase)
             failure = cell.judge_place(self.scene, held)
             if failure:
-                raise _Abort(Outcome.PLACE_FAIL, failure)
+                raise Failure(Outcome.PLACE_FAIL, failure)
             attempt.reason = "lifted out, held and placed"
-        except _Abort as abort:
+        except Failure as abort:
             attempt.outcome, attempt.reason = abort.outcome, abort.reason
         if self._sucked is not None:
             self._release()
@@ -396,7 +397,8 @@ class GraspExecutor:
     def execute(self, grasp: GraspPose, target_instance: int | None, surface_velocity=None,
                 t_observed: float | None = None, place_class: str | None = None) -> Attempt:
         """Run one attempt.  target_instance: the part the proposer meant (for WRONG_PART).
-        place_class: the class the detector saw, which picks the place target (default: the true one).
+        place_class: the class the proposer named, which picks the place target (sorting cells; never the
+        held part's true class).
 
         surface_velocity: (3,) m/s of the surface the part rides on (a belt's speed, known to the
         cell controller); with t_observed (s, the frame's time) the grasp is intercepted."""
@@ -408,6 +410,7 @@ class GraspExecutor:
         self._q_cmd = None
         d = self.scene.data
         self._z0 = {p.index: float(self.scene.part_pose(p)[2, 3]) for p in self.scene.parts}
+        self._z0_clutter = {b: float(d.xpos[b][2]) for b in self.scene.clutter_body_ids}
         if grasp.tool == "suction":
             return self._execute_suction(grasp, target_instance, place_class)
         v = np.zeros(3) if surface_velocity is None else np.asarray(surface_velocity, dtype=float)
@@ -439,7 +442,7 @@ class GraspExecutor:
             attempt.grip_width_m = self.grip_width()
             lifted = self._lifted()
             attempt.lifted_instances = lifted
-            self._judge_lift(lifted, target_instance)
+            judge_lift(lifted, target_instance, self._occluders_lifted())
             phase = Phase.HOLD
             held = self.scene.parts[lifted[0]]
             self._hand_offset0 = self._in_hand_offset(held)
@@ -448,7 +451,7 @@ class GraspExecutor:
                 self._step(phase)
             phase = Phase.TRANSPORT
             self._watch = lambda: self._ensure_held(held, Phase.TRANSPORT)
-            target = self.scene.cell.place_target(self.scene, held, place_class or held.type.class_name)
+            target = self.scene.cell.place_target(self.scene, held, place_class)
             yaw = float(np.arctan2(T_lift[1, 0], T_lift[0, 0])) if target.yaw is None else target.yaw
             T_over = self._equivalent_grasp(tool_down_pose(np.array([*target.xy, cfg.transport_height]), yaw))
             self._move(phase, T_over, cfg.speed, require_reach=target.yaw is not None)
@@ -463,12 +466,12 @@ class GraspExecutor:
             self._move(phase, T_over, cfg.approach_speed * 2, require_reach=False)
             failure = self.scene.cell.judge_place(self.scene, held)
             if failure:
-                raise _Abort(Outcome.PLACE_FAIL, failure)
+                raise Failure(Outcome.PLACE_FAIL, failure)
             attempt.reason = "lifted, held and placed"
             if cfg.retreat:
                 phase = Phase.RETREAT
                 self._move(phase, self.ik.fk(self.scene.start_qpos), cfg.speed, require_reach=False)
-        except _Abort as abort:
+        except Failure as abort:
             attempt.outcome, attempt.reason = abort.outcome, abort.reason
         attempt.phase = phase
         attempt.phase_s = dict(self._phase_time)
@@ -476,13 +479,13 @@ class GraspExecutor:
 
     def _check_reach(self, p: np.ndarray) -> None:
         if not (0.2 <= np.hypot(p[0], p[1]) <= 0.85 and -0.01 <= p[2] <= 0.6):
-            raise _Abort(Outcome.UNREACHABLE, f"grasp at {np.round(p, 3).tolist()} m is outside the workspace")
+            raise Failure(Outcome.UNREACHABLE, f"grasp at {np.round(p, 3).tolist()} m is outside the workspace")
 
     def _check_closed(self, attempt: Attempt) -> None:
         """MISSED where the fingers closed on nothing."""
         attempt.grip_width_m = self.grip_width()
         if attempt.grip_width_m < 0.0008:
-            raise _Abort(Outcome.MISSED, "fingers closed on nothing")
+            raise Failure(Outcome.MISSED, "fingers closed on nothing")
 
     # ---- interception of a moving part -----------------------------------------------------
     def _intercept(self, T_pre: np.ndarray, T_grasp: np.ndarray, v: np.ndarray, t_obs: float,
@@ -506,7 +509,7 @@ class GraspExecutor:
             self._check_reach(T_goal[:3, 3])
             res = self.ik.solve(T_goal, self.q_arm, q_posture=self.q_arm)
             if not res.converged:
-                raise _Abort(Outcome.IK_FAIL, "no IK solution at the interception point")
+                raise Failure(Outcome.IK_FAIL, "no IK solution at the interception point")
             dist = float(np.linalg.norm(T_goal[:3, 3] - T_now[:3, 3]))
             duration = max(0.3, 1.875 * dist / cfg.speed, 1.875 * float(np.abs(res.q - self.q_arm).max()) / 1.5)
         self._check_reach(grasp_at(d.time + duration + 1.0)[:3, 3])
@@ -539,7 +542,7 @@ class GraspExecutor:
             T[:3, :3] = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A[:3, :3], B[:3, :3]])))([s]).as_matrix()[0]
             res = self.ik.solve(T, q_prev, q_posture=q_prev)
             if not res.converged:
-                raise _Abort(Outcome.IK_FAIL, f"IK lost the moving part in {phase.value}")
+                raise Failure(Outcome.IK_FAIL, f"IK lost the moving part in {phase.value}")
             d.ctrl[act] = res.q + self.lag_s * (res.q - q_prev) / cfg.control_dt
             if grip_to is not None:
                 d.ctrl[grip] = g0 + (grip_to - g0) * min(1.0, k / steps * 1.5)
@@ -561,20 +564,12 @@ class GraspExecutor:
                 T_up[2, 3] = 0.2
                 self._move(Phase.RETREAT, T_up, self.config.approach_speed, require_reach=False)
             self._move(Phase.RETREAT, self.ik.fk(self.scene.start_qpos), self.config.speed, require_reach=False)
-        except _Abort:  # no collision-free path home: put the arm there (documented reset)
+        except Failure:  # no collision-free path home: put the arm there (documented reset)
             d = self.scene.data
             d.qpos[self.scene.arm_qadr] = self.scene.start_qpos
             d.qvel[self.scene.arm_dofadr] = 0.0
             d.ctrl[self.scene.arm_actuators] = self.scene.start_qpos
             mujoco.mj_forward(self.scene.model, d)
-
-    def _judge_lift(self, lifted: list[int], target: int | None) -> None:
-        if not lifted:
-            raise _Abort(Outcome.SLIP, "part slipped out while lifting")
-        if len(lifted) > 1:
-            raise _Abort(Outcome.WRONG_PART, f"lifted {len(lifted)} parts at once")
-        if target is not None and lifted[0] != target:
-            raise _Abort(Outcome.WRONG_PART, f"lifted part {lifted[0]} instead of part {target}")
 
     def _in_hand_offset(self, part) -> np.ndarray:
         """(3,) the part's position in the TCP frame, m."""
@@ -587,7 +582,7 @@ class GraspExecutor:
         if part.index in self._pinched():
             return
         if np.linalg.norm(self._in_hand_offset(part) - self._hand_offset0) > IN_HAND_TOL_M:
-            raise _Abort(Outcome.SLIP, f"part dropped during {phase.value}")
+            raise Failure(Outcome.SLIP, f"part dropped during {phase.value}")
 
     def _equivalent_grasp(self, T: np.ndarray) -> np.ndarray:
         """Of the two jaw directions (the gripper is symmetric), the one nearer the current tool yaw."""

@@ -18,8 +18,9 @@ from detector.candidates import GraspCandidate
 from detector.classical.angle import pca_angle
 from detector.classical.support import fit_support_plane, height_map
 from detector.footprint import column_tops
-from sim.camera import Frame, backproject, horizontal_axis
+from sim.camera import backproject, horizontal_axis
 from sim.catalog import CLASS_NAMES
+from sim.observation import Observation
 from sim.robot import JAW_MARGIN_M
 
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
@@ -35,10 +36,10 @@ class ClassicalProposer:
             raise ValueError(f"need 0 < min_height < max_height, got {min_height}, {max_height}")
         self.min_height, self.max_height, self.min_area_px, self.seed = min_height, max_height, min_area_px, seed
 
-    def reset(self, scene) -> None:
+    def reset(self, seed: int) -> None:
         pass
 
-    def propose(self, frame: Frame) -> list[GraspCandidate]:
+    def propose(self, frame: Observation) -> list[GraspCandidate]:
         height = support_heights(frame, self.seed)
         tall = cv2.dilate((height > self.max_height).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
         fg = ((height > self.min_height) & ~tall).astype(np.uint8)
@@ -73,12 +74,12 @@ class MaskGrasp:
     clearance: float
 
 
-def support_heights(frame: Frame, seed: int = 0) -> np.ndarray:
+def support_heights(frame: Observation, seed: int = 0) -> np.ndarray:
     """(H, W) height of every pixel above the fitted support plane, m (0 without depth)."""
     return np.nan_to_num(height_map(frame, fit_support_plane(frame, seed=seed)), nan=0.0)
 
 
-def mask_grasp(frame: Frame, height: np.ndarray, mask: np.ndarray) -> MaskGrasp:
+def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> MaskGrasp:
     """Centre, PCA axis, width profile and shape class of a part's mask; the jaw across the axis
     (any of FREE_ANGLES for a part with a hole), picked for the most finger clearance."""
     vv, uu = np.nonzero(mask)

@@ -10,14 +10,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.camera import Frame, backproject, project
+from sim.camera import backproject, project
+from sim.observation import Observation
 
 COLUMN_HEIGHT = 0.06  # m: the camera may see a column's contents up to this far above its foot
+TOP_QUANTILE = 97.5  # percent: a column's top is this quantile of its heights, robust to depth noise (the
+# maximum of a few hundred noisy readings stands ~3 sigma high), still catching a wall that covers 1/40 of it
 
 
-def column_tops(frame: Frame, centre: np.ndarray, jaw: np.ndarray, inner: float, outer: float,
+def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: float, outer: float,
                 across: float) -> tuple[float, float]:
-    """Highest world z seen inside each of the two finger columns (-inf where none is seen).
+    """Highest world z seen inside each of the two finger columns (-inf where none is seen): the
+    TOP_QUANTILE of the heights there, so that depth noise does not lift the fingers off the floor.
 
     centre: (3,) grasp centre, world m.  jaw: (3,) horizontal unit jaw axis.  Each column
     spans [inner, outer] m from the centre along +-jaw and +-across/2 m across it.
@@ -44,5 +48,5 @@ def column_tops(frame: Frame, centre: np.ndarray, jaw: np.ndarray, inner: float,
         along = sign * rel @ jaw[:2]
         side = rel @ side_axis[:2]
         inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
-        tops.append(float(pts[inside, 2].max()) if inside.any() else -np.inf)
+        tops.append(float(np.percentile(pts[inside, 2], TOP_QUANTILE)) if inside.any() else -np.inf)
     return tops[0], tops[1]

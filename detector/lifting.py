@@ -7,15 +7,19 @@ the part's top surface.  Nothing here reads ground truth.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from controllers.ik import tool_down_pose
 from detector.candidates import GraspCandidate, GraspPose
 from detector.classical.suction import suction_pose
 from detector.footprint import column_tops
-from sim.camera import Frame, backproject, horizontal_axis
+from sim.camera import backproject, horizontal_axis
+from sim.errors import NoDepthError
+from sim.observation import Observation
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 
@@ -40,7 +44,7 @@ class LiftConfig:
 SUCTION_DISC_M = 0.02  # radius of the surface patch taken when a suction candidate has no mask, m
 
 
-def lift_suction(candidate: GraspCandidate, frame: Frame) -> GraspPose:
+def lift_suction(candidate: GraspCandidate, frame: Observation) -> GraspPose:
     """S2's suction pose from the candidate's mask (or a 20 mm disc about its centre): the surface
     point nearest the masked cloud's centroid, approached along its normal."""
     mask = candidate.mask
@@ -61,15 +65,18 @@ def centre_depth(depth: np.ndarray, u: float, v: float) -> float:
     patch = depth[max(v0 - 1, 0):max(v0 + 2, 0), max(u0 - 1, 0):max(u0 + 2, 0)]
     valid = patch[np.isfinite(patch) & (patch > 0)]
     if valid.size == 0:
-        raise ValueError(f"no valid depth at the grasp centre ({u:.1f}, {v:.1f})")
+        raise NoDepthError(f"no valid depth at the grasp centre ({u:.1f}, {v:.1f})")
     return float(valid.min())
 
 
-def lift(candidate: GraspCandidate, frame: Frame, config: LiftConfig = LiftConfig(),
+def lift(candidate: GraspCandidate, frame: Observation, config: LiftConfig = LiftConfig(),
          tool: str = "fingers") -> GraspPose:
-    """GraspPose for a candidate; raises ValueError where the depth gives nothing to grasp."""
+    """GraspPose for a candidate; raises NoDepthError where the depth gives nothing to grasp."""
     if tool == "suction":
         return lift_suction(candidate, frame)
+    # A 5x5 median, as camera software filters depth: the highest of a few hundred raw noisy readings under
+    # a finger would stand ~3 sigma above the surface and lift the fingertips off a thin part.
+    frame = dataclasses.replace(frame, depth=cv2.medianBlur(np.ascontiguousarray(frame.depth, np.float32), 5))
     depth_c = candidate.depth_m if candidate.depth_m is not None else centre_depth(frame.depth, candidate.u,
                                                                                      candidate.v)
     c = np.array([candidate.u, candidate.v])

@@ -1,5 +1,9 @@
 """Ground-truth oracle: proposes the most graspable visible part from the scene's labels.
 
+The one privileged proposer: it is handed the Truth of each observation (labels and segmentation in
+the true camera), chooses its part and pixel with the true camera, and its grasp is then lifted from
+the observation like everyone else's, so calibration error reaches it too.
+
 Graspable = well visible (little occlusion: a part on top of a pile is unoccluded), with
 both finger footprints free of other parts and of anything standing higher than the
 part (tray walls).  Ties are broken by a small seeded random term, so that over many
@@ -9,12 +13,15 @@ centre for sensitivity studies.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from detector.candidates import GraspCandidate
 from detector.footprint import column_tops
-from sim.camera import Frame, horizontal_axis
-from sim.labels import PartLabel, ground_truth
+from sim.camera import horizontal_axis
+from sim.labels import PartLabel
+from sim.observation import Observation, Truth
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 FREE_JAW_ANGLES = np.linspace(0.0, np.pi, 12, endpoint=False)
@@ -27,20 +34,18 @@ TIE_BREAK = 0.05
 
 class OracleProposer:
     name = "oracle"
+    privileged = True
 
-    def __init__(self, *, noise_px: float = 0.0, seed: int = 0, camera: str | None = None) -> None:
+    def __init__(self, *, noise_px: float = 0.0, seed: int = 0) -> None:
         if noise_px < 0:
             raise ValueError(f"noise_px must be >= 0, got {noise_px}")
         self.noise_px = noise_px
-        self.camera = camera
         self.rng = np.random.default_rng(seed)
-        self.scene = None
 
-    def reset(self, scene) -> None:
-        self.scene = scene
-        self.rng = np.random.default_rng([scene.seed or 0, 7])
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
 
-    def _blocked(self, label: PartLabel, angle: float, frame: Frame) -> float:
+    def _blocked(self, label: PartLabel, angle: float, frame: Observation, seg: np.ndarray) -> float:
         """How badly the fingers are blocked at this jaw angle, in [0, 1].
 
         1 if either finger column holds something standing higher than the part
@@ -63,34 +68,30 @@ class OracleProposer:
             pts = label.center_uv + side * reach * jaw_px + a[:, None, None] * jaw_px + b[None, :, None] * across
             pts = np.round(pts.reshape(-1, 2)).astype(int)
             inside = (pts[:, 0] >= 0) & (pts[:, 0] < W) & (pts[:, 1] >= 0) & (pts[:, 1] < H)
-            seg = frame.seg[pts[inside, 1], pts[inside, 0]]
-            hits += int(np.sum((seg >= 0) & (seg != label.instance))) + int(np.sum(~inside))
+            under = seg[pts[inside, 1], pts[inside, 0]]
+            hits += int(np.sum((under >= 0) & (under != label.instance))) + int(np.sum(~inside))
             total += len(pts)
         return hits / total
 
-    def _labels(self, frame: Frame) -> list[PartLabel]:
-        if frame.labels is not None:
-            return list(frame.labels)
-        if self.scene is None:
-            raise RuntimeError("OracleProposer needs reset(scene) first, or frames that carry their labels")
-        return ground_truth(self.scene, frame, self.camera or self.scene.camera)
-
-    def propose(self, frame: Frame) -> list[GraspCandidate]:
+    def propose(self, observation: Observation, truth: Truth) -> list[GraspCandidate]:
+        # The part and its pixel are chosen in the true camera; lifting then uses the observation's own.
+        view = dataclasses.replace(observation, K=truth.K, T_world_camera=truth.T_world_camera)
+        scene = truth.scene
+        suction = scene is not None and scene.tool == "suction"
         candidates = []
-        for label in self._labels(frame):
+        for label in truth.labels:
             if label.box is None or label.visibility < MIN_VISIBILITY:
                 continue
-            suction = self.scene is not None and self.scene.tool == "suction"
             if suction:  # a needle needs no room beside the part, only a way in
-                angle, blocked = label.angle, 0.0 if self.scene.cell.reachable(label.grasp_point_world) else 1.0
+                angle, blocked = label.angle, 0.0 if scene.cell.reachable(label.grasp_point_world) else 1.0
             else:
                 angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
-                blocked, angle = min((self._blocked(label, a, frame), a) for a in angles)
+                blocked, angle = min((self._blocked(label, a, view, truth.seg), a) for a in angles)
             score = label.visibility - 2.0 * blocked + self.rng.uniform(0.0, TIE_BREAK)
             uv = label.center_uv + (self.rng.normal(0.0, self.noise_px, 2) if self.noise_px else 0.0)
             candidates.append(GraspCandidate(
                 u=float(uv[0]), v=float(uv[1]), angle=float(angle), width_px=label.width_px, score=float(score),
                 class_id=label.class_id, box=label.box, instance=label.instance,
-                mask=(frame.seg == label.instance) if suction else None,
+                mask=(truth.seg == label.instance) if suction else None,
             ))
         return sorted(candidates, key=lambda c: -c.score)

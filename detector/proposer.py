@@ -5,22 +5,44 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Protocol
 
+import numpy as np
+
 from detector.candidates import GraspCandidate
-from sim.camera import Frame
+from sim.observation import Observation, Truth, sealed
 
 
 class Proposer(Protocol):
-    """propose(frame) -> candidates sorted by score, best first.
+    """propose(observation) -> candidates sorted by score, best first (docs/proposer-api.md).
 
-    reset(scene) is called once after every scene reset, before the first propose();
-    proposers that learn nothing from the scene ignore it.
+    reset(seed) is called once after every scene reset, before the first propose(), with a seed of the
+    proposer's own stream (derived from the trial seed; it tells nothing about the scene); proposers
+    that draw nothing at random ignore it.  A proposer sees only the Observation; one that declares
+    `privileged = True` (the ground-truth oracle) is called propose(observation, truth) instead.
     """
 
     name: str
 
-    def reset(self, scene) -> None: ...
+    def reset(self, seed: int) -> None: ...
 
-    def propose(self, frame: Frame) -> list[GraspCandidate]: ...
+    def propose(self, observation: Observation) -> list[GraspCandidate]: ...
+
+
+def is_privileged(proposer) -> bool:
+    return bool(getattr(proposer, "privileged", False))
+
+
+def proposer_seed(trial_seed: int) -> int:
+    """The seed a proposer's reset() gets for a trial: its own stream, not the scene's seed."""
+    return int(np.random.SeedSequence([trial_seed, 7]).generate_state(1)[0])
+
+
+def propose(proposer, observation: Observation, truth: Truth) -> list[GraspCandidate]:
+    """Ask a proposer: a privileged one gets the truth, any other only the observation, with the scene
+    sealed meanwhile (reaching for it raises TruthAccessError naming the proposer)."""
+    if is_privileged(proposer):
+        return proposer.propose(observation, truth)
+    with sealed(truth.scene, getattr(proposer, "name", type(proposer).__name__)):
+        return proposer.propose(observation)
 
 
 def _oracle(**kwargs) -> Proposer:
@@ -73,6 +95,9 @@ def describe(proposer: Proposer) -> dict:
 
 def make_proposer(name: str, **kwargs) -> Proposer:
     """Build a registered proposer; the error names the valid ones."""
+    if "privileged" in kwargs:
+        raise ValueError("privileged is not a proposer option: only the oracle receives ground truth, and it "
+                         "declares so itself")
     try:
         factory = PROPOSERS[name]
     except KeyError:

@@ -126,7 +126,7 @@ class _SequenceWriter:
             frame = scene.observe()
             labels = ground_truth(scene, frame, scene.camera)
             dataset.write_frame(self.root, dataset.frame_id(sequence, k), frame, labels, sequence, split,
-                                self.spec.float_depth)
+                                self.spec.float_depth, scene.camera)
         return self.spec.frames_in(sequence)
 
     def close(self) -> None:

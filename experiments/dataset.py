@@ -75,7 +75,7 @@ def rectangle_corners(center: np.ndarray, angle: float, length: float, height: f
 
 # ---- writing one frame ----------------------------------------------------------------
 def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], sequence: int, split: str,
-                float_depth: bool = False) -> None:
+                float_depth: bool = False, camera: str | None = None) -> None:
     """Write the images of a frame, then its JSON (the JSON marks the frame complete)."""
     depth_mm = np.where(np.isfinite(frame.depth), np.round(frame.depth * 1000.0), 0).clip(0, 65535)
     _imwrite(root / "rgb" / f"{fid}.png", frame.rgb[..., ::-1])
@@ -86,6 +86,7 @@ def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], seq
     record = {
         "id": fid, "sequence": sequence, "split": split, "width": frame.shape[1], "height": frame.shape[0],
         "K": frame.K.tolist(), "T_world_camera": frame.T_world_camera.tolist(), "time": frame.time,
+        "camera": camera,
         "labels": [dict(lab.to_dict(), labeled=is_labeled(lab)) for lab in labels],
     }
     tmp = root / "frames" / f"{fid}.json.tmp"

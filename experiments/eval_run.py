@@ -8,9 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from detector.proposer import describe, make_proposer
+from detector.proposer import describe, make_proposer, propose
 from experiments import dataset, evaluation, pictures, plots
 from experiments.results import write_json_atomic, write_text_atomic
+from sim.cells.base import TOP_CAMERA
+from sim.observation import Truth, observation_of
 
 EXAMPLES = 4  # frames drawn with their proposals in examples.png
 
@@ -43,8 +45,10 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     boxed = False
     for fid in ids:
         frame = dataset.load_frame(root, fid)
+        obs = observation_of(frame, dataset.read_record(root, fid).get("camera") or TOP_CAMERA)
+        truth = Truth(seg=frame.seg, labels=frame.labels, K=frame.K, T_world_camera=frame.T_world_camera)
         t0 = time.perf_counter()
-        candidates = proposer.propose(frame)
+        candidates = propose(proposer, obs, truth)
         latencies.append(1000 * (time.perf_counter() - t0))
         image_id = image_of[fid]
         for c in candidates:

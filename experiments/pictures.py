@@ -107,15 +107,12 @@ def contact_sheet(images: list[np.ndarray], titles: list[str], cols: int = 2) ->
 def observe_labelled(scene) -> tuple[Frame, np.ndarray]:
     """The scene camera's frame and its RGB with labels and the oracle's chosen grasp drawn."""
     from detector.oracle import OracleProposer
-    from sim.labels import ground_truth
+    from sim.observation import capture
 
-    frame = scene.observe()
-    labels = ground_truth(scene, frame, scene.camera)
-    oracle = OracleProposer()
-    oracle.reset(scene)
-    best = next(iter(oracle.propose(frame)), None)
+    obs, truth, frame = capture(scene)
+    best = next(iter(OracleProposer().propose(obs, truth)), None)
     chosen = (best.u, best.v, best.angle, best.width_px) if best else None
-    return frame, labelled_rgb(frame, labels, chosen)
+    return frame, labelled_rgb(frame, list(truth.labels), chosen)
 
 
 def scene_gallery(scene_ids: list[str], seed: int) -> np.ndarray:

@@ -14,7 +14,7 @@ import csv
 import json
 from pathlib import Path
 
-from controllers.outcome import Outcome
+from controllers.judge import Outcome
 from experiments.plots import plt
 from experiments.results import write_text_atomic
 from sim.config import SCENES

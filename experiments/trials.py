@@ -8,7 +8,6 @@ killed run loses at most the trials in flight and `resume` carries on.
 
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing as mp
 import os
 import time
@@ -18,18 +17,17 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers.attempt import act, perceive
 from controllers.calibration import calibrate
 from controllers.executor import GraspExecutor
 from controllers.ik import ArmIK
-from controllers.outcome import Outcome
-from detector.lifting import lift
-from detector.proposer import describe, make_proposer
+from controllers.judge import Outcome, TrialRow, intended_part
+from detector.proposer import describe, make_proposer, proposer_seed
 from experiments import results
 from experiments.metrics import format_table, summarize
 from experiments.video import TrialVideo
-from sim.catalog import CLASS_NAMES
 from sim.config import SceneConfig
-from sim.labels import ground_truth
+from sim.errors import SimulationInvalid
 from sim.scene import Scene
 
 
@@ -70,87 +68,39 @@ class TrialRunner:
         t0 = time.perf_counter()
         seed = self.spec.trial_seed(index)
         scene = self.scene
-        calibration = calibrate(scene, seed) if scene.config.camera_pose == "estimated" else None
-        scene.reset(seed)
-        self.proposer.reset(scene)
-        frame = scene.observe()  # the true camera: ground truth is judged with it
-        seen = frame if calibration is None else dataclasses.replace(frame, K=calibration.K,
-                                                                     T_world_camera=calibration.T_world_camera)
-        t_detect = time.perf_counter()
-        candidates = self.proposer.propose(seen)
-        detect_s = time.perf_counter() - t_detect
-        row = {"trial": index, "seed": seed, "scene": self.spec.scene, "proposer": self.spec.proposer,
-               "n_candidates": len(candidates), "detect_s": detect_s}
+        row = TrialRow(trial=index, seed=seed, scene=self.spec.scene, proposer=self.spec.proposer,
+                       sensor=scene.config.sensor.label)
+        estimated = scene.config.camera_pose == "estimated"
+        calibration = calibrate(scene, seed) if estimated else None
         if calibration is not None:
-            row["calibration"] = calibration.to_dict()
-        labels = ground_truth(scene, frame, scene.camera)
-        row["visible_classes"] = sorted(lab.class_name for lab in labels if lab.box is not None)
-        if not candidates:
-            wanted = [lab for lab in labels if lab.box is not None and scene.cell.wants(lab.class_name)]
-            outcome = Outcome.MISSED if wanted else Outcome.SKIPPED
-            row.update(outcome=outcome.value, reason="no grasp candidate", success=outcome.is_success,
-                       target_type=None, target_class=None, center_error_px=None, center_error_mm=None)
+            row.calibration = calibration.to_dict()
+        try:
+            scene.reset(seed)
+        except SimulationInvalid as e:
+            row.judged(Outcome.SIM_INVALID, str(e))
         else:
-            best = candidates[0]
-            target = self._intended_part(best, frame, labels)
-            if target is not None:
-                row["jitter_px"] = self._jitter(scene, seen, calibration, best, target, labels)
-            label = labels[target] if target is not None else None
-            err_px = float(np.hypot(best.u - label.center_uv[0], best.v - label.center_uv[1])) if label else None
-            err_mm = 1000 * err_px * label.center_depth / frame.K[0, 0] if label else None
-            seen_class = CLASS_NAMES[best.class_id] if 0 <= best.class_id < len(CLASS_NAMES) else None
-            attempt = None
-            if not scene.cell.wants(seen_class):
-                wanted = label is not None and scene.cell.wants(label.class_name)
-                outcome = Outcome.WRONG_SKIP if wanted else Outcome.SKIPPED
-                row.update(outcome=outcome.value, phase="PREGRASP",
-                           reason=f"detected {seen_class}, which the task does not pick")
-            else:
-                try:
-                    grasp = lift(best, seen, tool=scene.tool)
-                except ValueError as e:
-                    row.update(outcome=Outcome.MISSED.value, reason=str(e), phase="PREGRASP")
-                else:
-                    executor = GraspExecutor(scene, self.ik)
-                    recorder = TrialVideo(scene, video) if video is not None else None
-                    executor.on_step = recorder
-                    try:
-                        attempt = executor.execute(grasp, target, surface_velocity=scene.cell.surface_velocity(),
-                                                   t_observed=frame.time, place_class=seen_class)
-                    finally:
-                        if recorder is not None:
-                            recorder.close()
-                    outcome, reason = attempt.outcome, attempt.reason
-                    if outcome is Outcome.MISSED and label and err_mm is not None and err_mm > 500 * label.width_m:
-                        outcome = Outcome.CENTER_OFFSET
-                        reason = f"proposed centre {err_mm:.1f} mm off the part ({reason})"
-                    if calibration is not None and not outcome.is_success:
-                        shift = self._calibration_shift(best, frame, grasp, scene.tool)
-                        if shift is not None and shift > CALIBRATION_SHIFT_M:
-                            outcome = Outcome.CALIBRATION
-                            reason = f"the estimated camera pose moved the grasp {1000 * shift:.1f} mm ({reason})"
-                    row.update(attempt.to_dict(), outcome=outcome.value, reason=reason)
-            row.update(
-                success=Outcome(row["outcome"]).is_success,
-                target_instance=target,
-                target_type=label.type_name if label else None,
-                target_class=label.class_name if label else None,
-                detected_class=seen_class,
-                target_visibility=label.visibility if label else None,
-                center_error_px=err_px, center_error_mm=err_mm,
-                candidate={"u": best.u, "v": best.v, "angle": best.angle, "width_px": best.width_px,
-                           "score": best.score},
-            )
-            if attempt is not None:
-                row["sim_s"] = float(sum(attempt.phase_s.values()))
-        row["wall_s"] = time.perf_counter() - t0
-        return row
+            row.draws = scene.draws
+            self.proposer.reset(proposer_seed(seed))
+            perception = perceive(scene, self.proposer, calibration)
+            if perception.candidates:
+                target = intended_part(perception.candidates[0], perception.truth)
+                if target is not None:
+                    row.jitter_px = self._jitter(perception, calibration, target)
+            recorder = TrialVideo(scene, video) if video is not None else None
+            try:
+                act(scene, GraspExecutor(scene, self.ik), perception, row, estimated, on_step=recorder)
+            finally:
+                if recorder is not None:
+                    recorder.close()
+        row.wall_s = time.perf_counter() - t0
+        return row.to_dict()
 
-    def _jitter(self, scene, seen, calibration, best, target: int, labels) -> list[float] | None:
+    def _jitter(self, perception, calibration, target: int) -> list[float] | None:
         """Frame-to-frame jitter of the predicted centre of the target part, px (DESIGN.md): over
         JITTER_FRAMES consecutive 30 Hz frames, |change of the prediction - true motion|.  Only where
         parts move (a running belt) or the sensor is noisy; the simulation and the sensor's random state
         are restored afterwards, so the attempt is the one it would have been."""
+        scene = self.scene
         moving = bool(np.linalg.norm(scene.cell.surface_velocity()) > 0)
         if not (moving or scene.config.sensor.active):
             return None
@@ -159,18 +109,17 @@ class TrialRunner:
         state = np.empty(mujoco.mj_stateSize(m, state_spec))
         mujoco.mj_getState(m, d, state, state_spec)
         sensor_state = scene.sensor_rng.bit_generator.state
+        best = perception.candidates[0]
         predicted = [np.array([best.u, best.v])]
-        true = [labels[target].center_uv]
+        true = [next(lab for lab in perception.truth.labels if lab.instance == target).center_uv]
         steps = max(1, int(round(1.0 / 30.0 / m.opt.timestep)))
         try:
             for _ in range(JITTER_FRAMES - 1):
                 for _ in range(steps):
                     mujoco.mj_step(m, d)
-                frame = scene.observe()
-                later = frame if calibration is None else dataclasses.replace(
-                    frame, K=calibration.K, T_world_camera=calibration.T_world_camera)
-                centre = ground_truth(scene, frame, scene.camera)[target].center_uv
-                near = [np.array([c.u, c.v]) for c in self.proposer.propose(later)]
+                later = perceive(scene, self.proposer, calibration)
+                centre = next(lab for lab in later.truth.labels if lab.instance == target).center_uv
+                near = [np.array([c.u, c.v]) for c in later.candidates]
                 near = [p for p in near if np.linalg.norm(p - centre) < JITTER_MATCH_PX]
                 predicted.append(min(near, key=lambda p: np.linalg.norm(p - centre)) if near else None)
                 true.append(centre)
@@ -181,36 +130,12 @@ class TrialRunner:
         return [float(np.linalg.norm((predicted[k] - predicted[k - 1]) - (true[k] - true[k - 1])))
                 for k in range(1, len(true)) if predicted[k] is not None and predicted[k - 1] is not None]
 
-    @staticmethod
-    def _calibration_shift(candidate, true_frame, grasp, tool: str) -> float | None:
-        """How far the grasp lifted with the estimated camera lies from the one the true camera gives, m."""
-        try:
-            true_grasp = lift(candidate, true_frame, tool=tool)
-        except ValueError:
-            return None
-        return float(np.linalg.norm(true_grasp.T_world_grasp[:3, 3] - grasp.T_world_grasp[:3, 3]))
-
-    @staticmethod
-    def _intended_part(candidate, frame, labels) -> int | None:
-        """The part the candidate points at: the instance under its centre, else the nearest centre."""
-        if candidate.instance is not None:
-            return candidate.instance
-        H, W = frame.shape
-        u, v = int(round(candidate.u)), int(round(candidate.v))
-        if 0 <= u < W and 0 <= v < H and frame.seg[v, u] >= 0:
-            return int(frame.seg[v, u])
-        seen = [lab for lab in labels if lab.box is not None]
-        if not seen:
-            return None
-        return min(seen, key=lambda lab: np.hypot(*(lab.center_uv - [candidate.u, candidate.v]))).instance
-
     def close(self) -> None:
         self.scene.close()
 
 
 JITTER_FRAMES = 5  # frames at 30 Hz (the first is the one picked from) where parts move or the sensor is noisy
 JITTER_MATCH_PX = 20.0  # a later frame's candidate within this of the target's centre is its prediction
-CALIBRATION_SHIFT_M = 0.0015  # a failed grasp moved this far by the camera estimate is a CALIBRATION failure
 
 _worker: TrialRunner | None = None
 _video_dir: Path | None = None

@@ -17,6 +17,7 @@ from sim.catalog import part_type
 from sim.cells import make_workcell
 from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE, TOP_CAMERA
 from sim.config import SceneConfig
+from sim.errors import SimulationInvalid
 from sim.parts import PartType
 
 VIEW_CAMERA = "view"
@@ -71,7 +72,8 @@ def rest_pose(pt: PartType, xy, yaw: float, bottom_z: float) -> tuple[np.ndarray
     return np.array([xy[0], xy[1], bottom_z]) - offset, quat
 
 
-def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Generator) -> None:
+def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Generator) -> dict:
+    """Options, lights, table and view camera; returns the light's draws (level, direction)."""
     spec.option.timestep = config.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -101,6 +103,7 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Ge
                         rgba=[0.45, 0.42, 0.38, 1])
     table.contype, table.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
     wb.add_camera(name=VIEW_CAMERA, pos=[1.25, -0.9, 0.85], xyaxes=[0.6, 0.8, 0, -0.35, 0.26, 0.9], fovy=45)
+    return {"light_level": key, "light_dir": [float(x) for x in direction]}
 
 
 def _add_suction_needle(spec: mujoco.MjSpec) -> None:
@@ -201,6 +204,14 @@ def _add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray) -
 CLUTTER_KINDS = ("label", "cable")
 
 
+def check_simulation(m: mujoco.MjModel, d: mujoco.MjData, when: str) -> None:
+    """Raise SimulationInvalid where the state is non-finite or MuJoCo warned (it then resets the state
+    itself, which would otherwise pass for parts at rest)."""
+    bad = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
+    if bad or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        raise SimulationInvalid(f"simulation unstable while {when}: {', '.join(bad) or 'non-finite state'}")
+
+
 def _add_clutter(spec: mujoco.MjSpec, index: int, rng: np.random.Generator) -> tuple[str, float]:
     """A light occluder: a paper label (thin box) or a piece of cable (capsule).  Returns (kind, radius m)."""
     body = spec.worldbody.add_body(name=f"clutter{index}")
@@ -235,6 +246,7 @@ class Scene:
         self.parts: list[PartInstance] = []
         self.clutter_body_ids: list[int] = []
         self.seed: int | None = None
+        self.draws: dict = {}  # every randomized draw of the last build (light, camera jitter, colours, sensor seed)
         self.start_qpos = robot.HOME_QPOS.copy()
         self._renderer = None
 
@@ -305,7 +317,7 @@ class Scene:
         cfg = self.config
         layout = self.sample_layout(rng)
         spec = robot.robot_spec(cfg.robot)
-        _add_environment(spec, cfg, look_rng)
+        draws = _add_environment(spec, cfg, look_rng)
         self.cell.build(spec)
         if cfg.randomize.surfaces:
             _randomize_surfaces(spec, self.cell.floor_geoms, look_rng)
@@ -320,6 +332,9 @@ class Scene:
             cam_pos += look_rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
             angles = look_rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
         self.cell.add_top_camera(spec, cam_pos, yaw_jitter=angles[2], tilt=(angles[0], angles[1]))
+        draws.update(camera_offset_mm=[float(x) for x in 1000 * (cam_pos - self.cell.top_camera_position())],
+                     camera_angles_deg=[float(x) for x in np.degrees(angles)], sensor_seed=[int(seed), 11],
+                     part_rgba=[])
         bags: list[tuple[str, str]] = []
         for i, (pt, xy, yaw, bottom) in enumerate(layout):
             look = pt.look
@@ -327,6 +342,7 @@ class Scene:
             per_channel = jit.colours or pt.deformable  # wash bags come in many colours
             tint = rng.uniform(-spread, spread, 3) if per_channel else np.full(3, rng.uniform(-spread, spread))
             rgba = np.clip(np.array(look.rgba) + [*tint, 0.0], 0.0, 1.0)
+            draws["part_rgba"].append([round(float(c), 4) for c in rgba[:3]])
             if pt.deformable:
                 bags.append(_bag_xml(i, pt, rgba, np.array([xy[0], xy[1], bottom + pt.height / 2]), yaw))
             else:
@@ -372,6 +388,7 @@ class Scene:
         d.ctrl[self.gripper_actuator] = robot.GRIPPER_STROKE
         mujoco.mj_forward(m, d)
         self.seed = seed
+        self.draws = draws
 
     def _start_qpos(self) -> np.ndarray:
         """Where the arm starts: the eye-in-hand observation pose above the pick area, the workcell's
@@ -426,6 +443,7 @@ class Scene:
         t0, still = d.time, 0
         while d.time - t0 < self.config.settle_s:
             mujoco.mj_step(m, d)
+            check_simulation(m, d, "settling")
             moving = np.abs(d.qvel[lin] - v_surface).max() > lin_tol or \
                 (ang.size and np.abs(d.qvel[ang]).max() > ang_tol)
             still = 0 if moving else still + 1

@@ -14,7 +14,7 @@ def test_check_env_passes():
 
 
 def _rollout(seed: int):
-    env = gym.make("binpick/Bin-v0", max_attempts=2, **SMALL)
+    env = gym.make("binpick/Bin-v0", max_attempts=2, privileged=True, **SMALL)
     obs, info = env.reset(seed=seed)
     frames, rewards, infos = [obs], [], []
     labels = env.unwrapped.scene
@@ -23,7 +23,7 @@ def _rollout(seed: int):
         seg = obs["segmentation"]
         ids = [i for i in range(len(labels.parts)) if (seg == i).any()]
         vv, uu = np.nonzero(seg == ids[0]) if ids else (np.array([60]), np.array([80]))
-        action = np.array([uu.mean(), vv.mean(), 0.0, 12.0], np.float32)
+        action = np.array([uu.mean(), vv.mean(), 0.0, 12.0, -1], np.float32)
         obs, reward, terminated, truncated, info = env.step(action)
         frames.append(obs)
         rewards.append(reward)

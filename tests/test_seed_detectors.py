@@ -274,19 +274,19 @@ def test_report_tables_of_the_seed_systems(tmp_path):
                                                       ("yolox", "household-v0", 0), ("msgd", "bin-v0", 0),
                                                       ("bag-suction", "bags-v0", 0)])
 def test_shipped_seed_proposers_find_a_part_in_their_scene(proposer, scene_id, seed):
-    from detector.proposer import make_proposer
+    from detector.proposer import make_proposer, propose
     from sim.config import SCENES
-    from sim.labels import ground_truth
+    from sim.observation import capture
     from sim.scene import Scene
 
     scene = Scene(SCENES[scene_id])
     try:
         scene.reset(seed)
         p = make_proposer(proposer)
-        p.reset(scene)
-        frame = scene.observe()
-        candidates = p.propose(frame)
-        labels = [lab for lab in ground_truth(scene, frame, scene.camera) if lab.box is not None]
+        p.reset(0)
+        obs, truth, _ = capture(scene)
+        candidates = propose(p, obs, truth)
+        labels = [lab for lab in truth.labels if lab.box is not None]
     finally:
         scene.close()
     assert candidates and p.label.startswith(proposer)

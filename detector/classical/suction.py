@@ -11,6 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sim.camera import backproject
+from sim.errors import NoDepthError
 
 MIN_CONFIDENCE = 0.8
 
@@ -37,7 +38,7 @@ def surface_normal(points: np.ndarray, at: np.ndarray, toward: np.ndarray, k: in
     _, idx = tree.query(at, k=min(k, len(points)))
     nb = points[np.atleast_1d(idx)]
     if len(nb) < 3:
-        raise ValueError("a normal needs at least 3 neighbouring points")
+        raise NoDepthError("a normal needs at least 3 neighbouring points")
     _, _, vt = np.linalg.svd(nb - nb.mean(axis=0))
     n = vt[-1]
     return n if np.dot(n, toward - at) > 0 else -n
@@ -63,7 +64,7 @@ def suction_pose(mask: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam
     """Suction pose on the masked surface point nearest the mask's 3-D centroid."""
     cloud = masked_cloud(mask, depth, K, T_world_camera)
     if len(cloud) < 3:
-        raise ValueError("the mask holds fewer than 3 depth points")
+        raise NoDepthError("the mask holds fewer than 3 depth points")
     centroid = cloud.mean(axis=0)
     _, i = cKDTree(cloud).query(centroid)
     point = cloud[i]

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.camera import Frame, backproject
+from sim.camera import backproject
+from sim.observation import Observation
 
 
-def fit_support_plane(frame: Frame, samples: int = 3000, iterations: int = 100, tol: float = 0.0008,
+def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int = 100, tol: float = 0.0008,
                       seed: int = 0) -> tuple[np.ndarray, float]:
     """Plane (n, d) with n . p + d = 0 and n pointing towards the camera, fitted to the largest
     planar set of depth points (world frame).  tol: inlier distance, m."""
@@ -40,7 +41,7 @@ def fit_support_plane(frame: Frame, samples: int = 3000, iterations: int = 100, 
     return n, -float(n @ centroid)
 
 
-def height_map(frame: Frame, plane: tuple[np.ndarray, float]) -> np.ndarray:
+def height_map(frame: Observation, plane: tuple[np.ndarray, float]) -> np.ndarray:
     """(H, W) float height of every pixel's surface above the plane, m (NaN without depth).
 
     With p_world = R z ray(u, v) + t: height = z (R^T n . ray) + (n . t + d), one multiply-add

@@ -11,7 +11,7 @@ from detector.msgd.infer import predict
 from detector.weights_file import MSGD, WEIGHTS_DIR, load_weights
 from detector.yolo.proposer import recipe
 from experiments.dataset import rectangle_corners
-from sim.camera import Frame
+from sim.observation import Observation
 from sim.robot import JAW_MARGIN_M
 
 
@@ -27,10 +27,10 @@ class MSGDProposer:
         self.top, self.label, self.backend = top, self.net.cfg.label, "torch"
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
 
-    def reset(self, scene) -> None:
+    def reset(self, seed: int) -> None:
         pass
 
-    def propose(self, frame: Frame) -> list[GraspCandidate]:
+    def propose(self, frame: Observation) -> list[GraspCandidate]:
         r = predict(self.net, frame.rgb, frame.depth, top=self.top)
         out = []
         for (x, y, w, h, theta), score in zip(r.rects, r.scores, strict=True):

@@ -30,7 +30,7 @@ from detector.lifting import centre_depth
 from detector.weights_file import WEIGHTS_DIR, load_weights
 from detector.yolo.infer import Detections, detect
 from detector.yolo.onnx_backend import runner
-from sim.camera import Frame
+from sim.observation import Observation
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane
 GRASP_STAGES = ("mask", "aspect", "suction")
@@ -75,10 +75,10 @@ class YOLOProposer:
             (f" (picks above {min_confidence:g})" if grasp == "suction" and min_confidence != MIN_CONFIDENCE else "")
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
 
-    def reset(self, scene) -> None:
+    def reset(self, seed: int) -> None:
         pass
 
-    def propose(self, frame: Frame) -> list[GraspCandidate]:
+    def propose(self, frame: Observation) -> list[GraspCandidate]:
         dets = detect(self.runner, frame.rgb, conf=self.conf, iou=self.iou, min_reliability=self.min_reliability)
         if len(dets.scores) == 0:
             return []
@@ -110,7 +110,7 @@ class YOLOProposer:
         return sorted(out, key=lambda c: -c.score)
 
 
-def aspect_grasps(frame: Frame, dets: Detections) -> list[GraspCandidate]:
+def aspect_grasps(frame: Observation, dets: Detections) -> list[GraspCandidate]:
     """S1's stage on detections: the box centre, its depth (m) repaired by fast marching where the
     sensor lost it, the jaw across the part axis that S1 Table I reads off the box's aspect ratio
     (0-90 deg: the ratio cannot tell +30 deg from -30 deg), opened to the box's extent along the jaw."""
@@ -131,7 +131,8 @@ def aspect_grasps(frame: Frame, dets: Detections) -> list[GraspCandidate]:
     return out
 
 
-def suction_grasps(frame: Frame, dets: Detections, min_confidence: float = MIN_CONFIDENCE) -> list[GraspCandidate]:
+def suction_grasps(frame: Observation, dets: Detections,
+                   min_confidence: float = MIN_CONFIDENCE) -> list[GraspCandidate]:
     """S2's stage on detections: a box-prompted mask per box (depth above the box border, GrabCut);
     boxes above min_confidence, largest mask first; each candidate carries its mask, from which the
     lifting takes the suction point and normal."""
