@@ -102,18 +102,21 @@ class Attempt:
 
 # ---- the rules ----------------------------------------------------------------------------
 def intended_part(candidate, truth) -> int | None:
-    """The part a candidate points at: the instance under its centre, else the seen part whose grasp
-    centre is nearest (None where no part is seen)."""
+    """The part a candidate points at: the instance under its centre, else the seen part with the nearest
+    grasp centre among those whose visible box, grown by the part's width on every side, holds the
+    centre; None where no part is that near (a grasp at the empty floor)."""
     if candidate.instance is not None:
         return candidate.instance
     H, W = truth.seg.shape
     u, v = int(round(candidate.u)), int(round(candidate.v))
     if 0 <= u < W and 0 <= v < H and truth.seg[v, u] >= 0:
         return int(truth.seg[v, u])
-    seen = [lab for lab in truth.labels if lab.box is not None]
-    if not seen:
+    near = [lab for lab in truth.labels if lab.box is not None
+            and lab.box[0] - lab.width_px <= candidate.u <= lab.box[2] + lab.width_px
+            and lab.box[1] - lab.width_px <= candidate.v <= lab.box[3] + lab.width_px]
+    if not near:
         return None
-    return min(seen, key=lambda lab: np.hypot(*(lab.center_uv - [candidate.u, candidate.v]))).instance
+    return min(near, key=lambda lab: np.hypot(*(lab.center_uv - [candidate.u, candidate.v]))).instance
 
 
 def judge_skip(label, wants) -> tuple[Outcome, str]:

@@ -40,6 +40,7 @@ def box_mask(rgb: np.ndarray, depth: np.ndarray, box, min_height: float = 0.0008
     if not fg.any():
         return out
     crop = np.ascontiguousarray(rgb[Y0:Y1, X0:X1, ::-1])
+    cv2.setRNGSeed(0)  # GrabCut's k-means draws from OpenCV's global generator: the same input, the same mask
     try:
         cv2.grabCut(crop, gc, None, np.zeros((1, 65)), np.zeros((1, 65)), iterations, cv2.GC_INIT_WITH_MASK)
         sel = (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
