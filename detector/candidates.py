@@ -7,6 +7,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 TOOLS = ("fingers", "suction")
+DETECTION_FLOOR = 0.001  # detections for mAP: every box scored above this ...
+MAX_DETECTIONS = 300  # ... at most this many per image (as COCO-style evaluations of YOLO detectors take them)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Detection:
+    """A detector's box before any grasp stage filters it, for mAP.  box: (x0, y0, x1, y1) px, unrounded.
+    score: its confidence.  class_id: global class id."""
+
+    box: tuple[float, float, float, float]
+    score: float
+    class_id: int
 
 
 @dataclass(frozen=True, kw_only=True)

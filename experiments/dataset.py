@@ -182,11 +182,16 @@ def export_coco(root: Path, split: str, ids: list[str]) -> dict:
         masks = cv2.imread(str(root / "masks" / f"{fid}.png"), cv2.IMREAD_UNCHANGED).astype(np.int32) - 1
         K = np.array(rec["K"])
         for lab_d in rec["labels"]:
-            if not lab_d["labeled"]:
+            if lab_d["box"] is None:
                 continue
             lab = label_from_record(lab_d)
             x0, y0, x1, y1 = lab.box
             inst = masks == lab.instance
+            if not lab_d["labeled"]:  # under 35% visible: an ignore region (a box there is no hit and no false box)
+                annotations.append({"id": len(annotations) + 1, "image_id": image_id, "category_id": lab.class_id + 1,
+                                    "bbox": [x0, y0, x1 - x0, y1 - y0], "area": int(inst.sum()), "iscrowd": 1,
+                                    "ignore": 1, "instance": lab.instance, "visibility": lab.visibility})
+                continue
             annotations.append({
                 "id": len(annotations) + 1, "image_id": image_id, "category_id": lab.class_id + 1,
                 "bbox": [x0, y0, x1 - x0, y1 - y0], "area": int(inst.sum()), "iscrowd": 0,
@@ -237,7 +242,7 @@ def export_cornell(root: Path, split: str, coco: dict) -> None:
     out.mkdir(parents=True, exist_ok=True)
     rects: dict[int, list] = {im["id"]: [] for im in coco["images"]}
     for a in coco["annotations"]:
-        rects[a["image_id"]].extend(a["grasp_rects"])
+        rects[a["image_id"]].extend(a.get("grasp_rects", ()))  # ignore regions have none
     for im in coco["images"]:
         lines = [f"{x:.2f} {y:.2f}" for rect in rects[im["id"]] for x, y in rect]
         (out / f"{im['frame']}cpos.txt").write_text("\n".join(lines) + ("\n" if lines else ""))

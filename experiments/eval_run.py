@@ -25,6 +25,13 @@ def _candidate_rect(c, frame) -> np.ndarray:
     return dataset.executed_rectangle((c.u, c.v), c.angle, c.width_px, frame.K[0, 0] / depth)
 
 
+def _detection(image_id: int, box, score: float, class_id: int) -> dict:
+    """A COCO result entry (category id = class id + 1), the box unrounded."""
+    x0, y0, x1, y1 = (float(b) for b in box)
+    return {"image_id": image_id, "category_id": int(class_id) + 1, "bbox": [x0, y0, x1 - x0, y1 - y0],
+            "score": float(score)}
+
+
 def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_args: dict | None = None) -> dict:
     ids = dataset.split_ids(root, split)
     if not ids:
@@ -38,10 +45,10 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         raise dataset.DatasetError(f"{coco_path} does not match splits.json (labels and images disagree)")
     rects_of = {}
     for a in gt["annotations"]:
-        rects_of.setdefault(a["image_id"], []).extend(np.array(r) for r in a["grasp_rects"])
+        rects_of.setdefault(a["image_id"], []).extend(np.array(r) for r in a.get("grasp_rects", ()))
     proposer = make_proposer(proposer_name, **(proposer_args or {}))
     out.mkdir(parents=True, exist_ok=True)
-    detections, latencies, top_rects, gt_rects, err_px, err_mm, examples = [], [], [], [], [], [], []
+    detections, at_threshold, latencies, top_rects, gt_rects, err_px, err_mm, examples = [], [], [], [], [], [], [], []
     boxed = False
     for fid in ids:
         frame = dataset.load_frame(root, fid)
@@ -54,23 +61,23 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         for c in candidates:
             if c.box is not None:
                 boxed = True
-                x0, y0, x1, y1 = c.box
-                detections.append({"image_id": image_id, "category_id": int(c.class_id) + 1,
-                                   "bbox": [float(x0), float(y0), float(x1 - x0), float(y1 - y0)],
-                                   "score": float(c.score if c.confidence is None else c.confidence)})
+                at_threshold.append(_detection(image_id, c.box, c.score if c.confidence is None else c.confidence,
+                                               c.class_id))
                 match = max(frame.labels, key=lambda lab: evaluation.box_iou(c.box, lab.box), default=None)
                 if match is not None and evaluation.box_iou(c.box, match.box) >= 0.5:
                     e = float(np.hypot(c.u - match.center_uv[0], c.v - match.center_uv[1]))
                     err_px.append(e)
                     err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
+        if hasattr(proposer, "detect"):  # every box above the floor, before any grasp stage: mAP as the field takes it
+            detections += [_detection(image_id, d.box, d.score, d.class_id) for d in proposer.detect(obs)]
         if len(examples) < EXAMPLES:
             examples.append(pictures.proposals_image(frame, candidates))
         top = candidates[0] if candidates else None
         top_rects.append(None if top is None else top.rect if top.rect is not None else _candidate_rect(top, frame))
         gt_rects.append(rects_of.get(image_id, []))
     if boxed:
-        metrics = evaluation.coco_metrics(gt, detections)
-        metrics["at_threshold"] = evaluation.operating_point(gt, detections)
+        metrics = evaluation.coco_metrics(gt, detections if hasattr(proposer, "detect") else at_threshold)
+        metrics["at_threshold"] = evaluation.operating_point(gt, at_threshold)
     else:  # a proposer without boxes (S4's rectangles): no detection metrics, not zeros
         metrics = {k: None for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small", "recall50",
                                      "at_threshold")}
@@ -79,7 +86,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     lat = np.asarray(latencies)
     metrics.update(
         proposer=proposer_name, **describe(proposer), data=str(root), split=split, frames=len(ids),
-        detections=len(detections),
+        detections=len(detections), detections_at_threshold=len(at_threshold),
         center_error_px=float(np.mean(err_px)) if err_px else None,
         center_error_px_median=float(np.median(err_px)) if err_px else None,
         center_error_mm=float(np.mean(err_mm)) if err_mm else None,

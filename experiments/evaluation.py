@@ -1,9 +1,14 @@
 """Detector-independent evaluation: COCO AP (faster-coco-eval), small-object AP and recall,
 Cornell grasp-rectangle accuracy (exact polygon IoU with shapely), grasp-centre error.
 
-Definitions (DESIGN.md): AP_small is COCO's (mask area < 32^2 px); AP_rho is AP over
-parts whose visible box has rho = w*h/(H*W) < 0.01 (S0 eq. 1); recall_small is recall at
-IoU 0.5 over those parts.  AP by size uses sqrt(area) bins of 8, 16, 32, 64 px.
+Definitions (docs/DESIGN.md): mAP is computed as the field computes it, over every detection a
+detector scores above 0.001, at most 300 per image, boxes unrounded; counts at the detector's own
+operating threshold are separate (`operating_point`).  Parts under 35% visible are ignore regions
+(COCO `iscrowd`): a detection on one is neither a hit nor a false box, and no one misses them.
+AP_small is COCO's (mask area < 32^2 px); AP_rho is AP over parts whose visible box has
+rho = w*h/(H*W) < 0.01 (S0 eq. 1); recall_small is the share of those parts (instances, pooled over
+classes) that a detection of their class covers at IoU >= 0.5.  AP by size bins the truth by
+sqrt(mask area): 8, 16, 32, 64 px.
 """
 
 from __future__ import annotations
@@ -11,10 +16,12 @@ from __future__ import annotations
 import contextlib
 import copy
 import io
+from dataclasses import dataclass, field
 
 import numpy as np
 from shapely.geometry import Polygon
 
+from detector.candidates import MAX_DETECTIONS
 from sim.labels import SMALL_AREA_RATIO
 
 SIZE_BINS_PX = (8, 16, 32, 64)
@@ -31,6 +38,7 @@ def _run_coco(gt: dict, dets: list[dict], area_ranges: list[list[float]], labels
         ev = COCOeval_faster(coco_gt, coco_dt, "bbox", print_function=lambda *a: None)
         ev.params.areaRng = area_ranges
         ev.params.areaRngLbl = labels
+        ev.params.maxDets = [1, 10, MAX_DETECTIONS]
         ev.evaluate()
         ev.accumulate()
     return ev
@@ -69,7 +77,7 @@ def coco_metrics(gt: dict, detections: list[dict]) -> dict:
     ranges = [[edges[i] ** 2, edges[i + 1] ** 2] for i in range(len(edges) - 1)]
     names = [f"{edges[i]:g}-{edges[i + 1]:g}" if i < len(edges) - 2 else f">{edges[i]:g}" for i in range(len(ranges))]
     ev_size = _run_coco(gt, detections, ranges, names)
-    counts = np.histogram([np.sqrt(a["area"]) for a in gt["annotations"]], bins=edges)[0]
+    counts = np.histogram([np.sqrt(a["area"]) for a in gt["annotations"] if not a.get("iscrowd")], bins=edges)[0]
     by_size = {n: {"ap50": _ap(ev_size.eval["precision"][0, :, :, i, m]),
                    "ap50_95": _ap(ev_size.eval["precision"][:, :, :, i, m]), "count": int(c)}
                for i, (n, c) in enumerate(zip(names, counts, strict=True))}
@@ -80,63 +88,89 @@ def coco_metrics(gt: dict, detections: list[dict]) -> dict:
         if (curve > -1).any():
             pr[cats[cat_id]] = {"recall": ev.params.recThrs.tolist(),
                                 "precision": np.where(curve > -1, curve, 0).tolist()}
-    rec_rho = ev_rho.eval["recall"][0, :, 1, len(ev_rho.params.maxDets) - 1]
+    small = [a for a in gt["annotations"] if not a.get("iscrowd")
+             and a["bbox"][2] * a["bbox"][3] < SMALL_AREA_RATIO * width * height]
+    found = _match(gt, detections, 0.5).found
     return {
         "map50": _ap(P[0, :, :, 0, m]),
         "map50_95": _ap(P[:, :, :, 0, m]),
         "ap_small": _ap(P[:, :, :, 1, m]),
         "ap_rho_small": _ap(ev_rho.eval["precision"][:, :, :, 1, len(ev_rho.params.maxDets) - 1]),
-        "recall_small": float(rec_rho[rec_rho > -1].mean()) if (rec_rho > -1).any() else float("nan"),
+        "recall_small": float(np.mean([a["id"] in found for a in small])) if small else float("nan"),
         "recall50": float(R[0, :, 0, m][R[0, :, 0, m] > -1].mean()),
         "ap_by_size": by_size,
         "pr_curve": pr,
     }
 
 
-def operating_point(gt: dict, detections: list[dict], iou: float = 0.5) -> dict:
-    """Counts at the detector's own threshold (every detection given counts), as S1-S3 report them.
+@dataclass
+class Matching:
+    """found: ids of the matched truths.  exact: per image, every truth found and no false box.
+    false_boxes: per image, detections neither matched nor on an ignore region.  ious, area_ratios: of
+    each match (the detection's box area over its truth's)."""
 
-    Per image and class, detections (by score) take the unmatched ground truth they overlap most
-    at IoU >= `iou`.  Returns precision, recall, F1, the mean IoU of the true positives, the
-    number of boxes and of false boxes (S1 Table II), `area_ratio`: the mean area of a true
-    positive over its ground truth's (S1's claim of smaller boxes), and `frames_exact`: the share
-    of images whose every part is found once with no false box (S2's detection success per round)."""
+    found: set[int] = field(default_factory=set)
+    exact: list[bool] = field(default_factory=list)
+    false_boxes: list[int] = field(default_factory=list)
+    ious: list[float] = field(default_factory=list)
+    area_ratios: list[float] = field(default_factory=list)
+
+
+def _match(gt: dict, detections: list[dict], iou: float) -> Matching:
+    """Greedy matching per image and class, detections by score (at most MAX_DETECTIONS per image): each takes
+    the unmatched truth it overlaps most at IoU >= `iou`; one that overlaps an ignore region (iscrowd, IoU
+    as COCO takes it: intersection over the detection's area) instead is set aside."""
     gt_by, det_by = {}, {}
     for a in gt["annotations"]:
         gt_by.setdefault(a["image_id"], []).append(a)
     for d in detections:
         det_by.setdefault(d["image_id"], []).append(d)
-    tp = fp = 0
-    ious, ratios, exact = [], [], []
+    out = Matching()
     for im in gt["images"]:
-        truths, dets = gt_by.get(im["id"], []), sorted(det_by.get(im["id"], []), key=lambda d: -d["score"])
+        here = gt_by.get(im["id"], [])
+        truths, ignores = [a for a in here if not a.get("iscrowd")], [a for a in here if a.get("iscrowd")]
+        dets = sorted(det_by.get(im["id"], []), key=lambda d: -d["score"])[:MAX_DETECTIONS]
         used = [False] * len(truths)
         fp_here = 0
         for d in dets:
+            box = _xyxy(d["bbox"])
             best, best_iou = -1, iou
             for k, a in enumerate(truths):
                 if used[k] or a["category_id"] != d["category_id"]:
                     continue
-                o = box_iou(_xyxy(d["bbox"]), _xyxy(a["bbox"]))
+                o = box_iou(box, _xyxy(a["bbox"]))
                 if o >= best_iou:
                     best, best_iou = k, o
-            if best < 0:
-                fp_here += 1
-            else:
+            if best >= 0:
                 used[best] = True
-                ious.append(best_iou)
+                out.found.add(truths[best]["id"])
+                out.ious.append(best_iou)
                 truth_area = truths[best]["bbox"][2] * truths[best]["bbox"][3]
-                ratios.append(d["bbox"][2] * d["bbox"][3] / max(truth_area, 1e-9))
-        tp += sum(used)
-        fp += fp_here
-        exact.append(all(used) and fp_here == 0)
-    n_gt = len(gt["annotations"])
+                out.area_ratios.append(d["bbox"][2] * d["bbox"][3] / max(truth_area, 1e-9))
+            elif not any(_covered(box, _xyxy(a["bbox"])) >= iou for a in ignores):
+                fp_here += 1
+        out.false_boxes.append(fp_here)
+        out.exact.append(all(used) and fp_here == 0)
+    return out
+
+
+def operating_point(gt: dict, detections: list[dict], iou: float = 0.5) -> dict:
+    """Counts at the detector's own threshold (every detection given counts), as S1-S3 report them.
+
+    Matching as `_match` (ignore regions set aside).  Returns precision, recall, F1, the mean IoU of the
+    true positives, the number of boxes and of false boxes (S1 Table II), `area_ratio`: the mean area of
+    a true positive over its ground truth's (S1's claim of smaller boxes), and `frames_exact`: the share
+    of images whose every part is found once with no false box (S2's detection success per round)."""
+    m = _match(gt, detections, iou)
+    tp, fp = len(m.found), sum(m.false_boxes)
+    n_gt = sum(not a.get("iscrowd") for a in gt["annotations"])
     precision = tp / (tp + fp) if tp + fp else 0.0
     recall = tp / n_gt if n_gt else float("nan")
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {"precision": precision, "recall": recall, "f1": f1, "mean_iou": float(np.mean(ious)) if ious else 0.0,
-            "area_ratio": float(np.mean(ratios)) if ratios else float("nan"), "boxes": tp + fp,
-            "false_boxes": fp, "frames_exact": float(np.mean(exact)) if exact else float("nan")}
+    return {"precision": precision, "recall": recall, "f1": f1,
+            "mean_iou": float(np.mean(m.ious)) if m.ious else 0.0,
+            "area_ratio": float(np.mean(m.area_ratios)) if m.area_ratios else float("nan"), "boxes": tp + fp,
+            "false_boxes": fp, "frames_exact": float(np.mean(m.exact)) if m.exact else float("nan")}
 
 
 def _xyxy(bbox) -> tuple[float, float, float, float]:
@@ -188,6 +222,14 @@ def cornell_accuracy(top_preds: list[np.ndarray | None], gts: list[list[np.ndarr
         "by_angle": {f"{a:g}": acc(a, CORNELL_IOU) for a in angles_deg},
         "by_iou": {f"{t:.2f}": acc(CORNELL_ANGLE_DEG, t) for t in ious},
     }
+
+
+def _covered(det, region) -> float:
+    """Share of a detection's box (x0, y0, x1, y1) inside an ignore region's box (COCO's crowd IoU)."""
+    ix = max(0.0, min(det[2], region[2]) - max(det[0], region[0]))
+    iy = max(0.0, min(det[3], region[3]) - max(det[1], region[1]))
+    area = (det[2] - det[0]) * (det[3] - det[1])
+    return ix * iy / area if area > 0 else 0.0
 
 
 def box_iou(a, b) -> float:

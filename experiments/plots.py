@@ -33,7 +33,8 @@ def ap_by_size(by_size: dict, path: Path, title: str) -> None:
     for bar, n in zip(bars, names, strict=True):
         ax.annotate(f"n={by_size[n]['count']}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
                     ha="center", va="bottom", fontsize=8)
-    ax.set(xlabel="object size sqrt(area), px", ylabel="AP50", ylim=(0, 1.1), title=title)
+    ax.set(xlabel="truth size: sqrt(visible mask area), px (COCO area; ignore regions left out)",
+           ylabel="AP50 over the parts in the bin", ylim=(0, 1.1), title=title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -104,3 +104,24 @@ def test_cornell_criterion_and_sweeps():
     acc = cornell_accuracy([rectangle_corners((52, 50), np.deg2rad(35), 40, 14), None], [gt, gt])
     assert acc["cornell_accuracy"] == 0.5
     assert acc["by_angle"]["15"] == 0.0 and acc["by_angle"]["30"] == 0.5
+
+
+def test_ignore_regions_are_neither_hits_nor_false_boxes():
+    gt = _gt([((10, 10, 20, 20), 1), ((100, 100, 20, 20), 1)])
+    gt["annotations"][1].update(iscrowd=1, ignore=1)  # a part under 35% visible
+    on_both = [{"image_id": 1, "category_id": 1, "bbox": [10, 10, 20, 20], "score": 0.9},
+               {"image_id": 1, "category_id": 1, "bbox": [101, 101, 18, 18], "score": 0.95}]
+    m = operating_point(gt, on_both)
+    assert (m["boxes"], m["false_boxes"], m["recall"], m["precision"]) == (1, 0, 1.0, 1.0)
+    assert coco_metrics(gt, on_both)["map50"] == pytest.approx(1.0)  # the higher-scored box on it costs nothing
+    assert coco_metrics(gt, on_both[:1])["map50"] == pytest.approx(1.0)  # and no one misses it
+    gt["annotations"][1].update(iscrowd=0, ignore=0)
+    assert coco_metrics(gt, on_both[:1])["map50"] == pytest.approx(0.5, abs=0.01)  # counted, it is missed
+
+
+def test_recall_small_counts_instances_not_classes():
+    """Three small parts of class 1, one of class 2; found: two of class 1 and the one of class 2.  Per
+    instance 3/4; averaged over classes it would be (2/3 + 1) / 2."""
+    boxes = [((10, 10, 20, 20), 1), ((100, 100, 20, 20), 1), ((200, 10, 20, 20), 1), ((300, 300, 20, 20), 2)]
+    dets = [{"image_id": 1, "category_id": c, "bbox": list(b), "score": 0.9} for b, c in boxes[1:]]
+    assert coco_metrics(_gt(boxes), dets)["recall_small"] == pytest.approx(0.75)

@@ -20,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from detector.candidates import GraspCandidate
+from detector.candidates import DETECTION_FLOOR, MAX_DETECTIONS, Detection, GraspCandidate
 from detector.classical.aspect import aspect_ratio_angle
 from detector.classical.box_segment import box_mask
 from detector.classical.depth_repair import repair_depth
@@ -78,6 +78,14 @@ class YOLOProposer:
     def reset(self, seed: int) -> None:
         pass
 
+    def detect(self, frame: Observation) -> list[Detection]:
+        """Every box the network scores above DETECTION_FLOOR (at most MAX_DETECTIONS), for mAP: no grasp
+        stage, no operating threshold."""
+        dets = detect(self.runner, frame.rgb, conf=DETECTION_FLOOR, iou=self.iou, max_det=MAX_DETECTIONS,
+                      min_reliability=self.min_reliability)
+        return [Detection(box=tuple(float(x) for x in box), score=float(score), class_id=int(cls))
+                for box, score, cls in zip(dets.boxes, dets.scores, dets.classes, strict=True)]
+
     def propose(self, frame: Observation) -> list[GraspCandidate]:
         dets = detect(self.runner, frame.rgb, conf=self.conf, iou=self.iou, min_reliability=self.min_reliability)
         if len(dets.scores) == 0:
@@ -106,7 +114,7 @@ class YOLOProposer:
             out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
                                       score=float(score) * (1.0 if g.clearance > -0.002 else 0.2),
                                       confidence=float(score), boundary_quality=float(rel),
-                                      class_id=int(cls), box=(float(x0), float(y0), float(x1), float(y1))))
+                                      class_id=int(cls), box=tuple(float(b) for b in box)))
         return sorted(out, key=lambda c: -c.score)
 
 
