@@ -23,7 +23,7 @@ import numpy as np
 
 from experiments import dataset
 from experiments.results import claim_run_folder, write_json_atomic
-from sim.config import SceneConfig
+from sim.config import SceneConfig, scene_key
 from sim.labels import ground_truth
 from sim.scene import Scene
 
@@ -101,8 +101,25 @@ class DatagenSpec:
             start += count
         return out
 
+    def seed_stream(self, sequence: int) -> dict:
+        """Where a sequence's scene seed comes from: the stream of its split and its rank in that split.
+        Two datasets made with one --seed share a split's stream, so no test (or val) sequence of one is
+        ever a training sequence of another; trial seeds come from a stream of their own."""
+        splits = self.sequence_splits()
+        split = splits[sequence]
+        return {"seed": self.seed, "split": split, "index": splits[:sequence].count(split)}
+
     def scene_seed(self, sequence: int) -> int:
-        return int(np.random.SeedSequence([self.seed, sequence, 5]).generate_state(1)[0])
+        s = self.seed_stream(sequence)
+        return split_scene_seed(s["seed"], s["split"], s["index"])
+
+
+SPLIT_STREAMS = {"train": 1, "val": 2, "test": 3}  # four-word entropy: unlike trials' [seed, index]
+
+
+def split_scene_seed(seed: int, split: str, index: int) -> int:
+    """Scene seed of the `index`-th sequence of `split` of a dataset made with `seed`."""
+    return int(np.random.SeedSequence([seed, 0x5EED, SPLIT_STREAMS[split], index]).generate_state(1)[0])
 
 
 class _SequenceWriter:
@@ -116,7 +133,9 @@ class _SequenceWriter:
     def write(self, sequence: int) -> int:
         split = self.splits[sequence]
         scene = self.scenes[self.split_types[split]]
-        scene.reset(self.spec.scene_seed(sequence))
+        stream = self.spec.seed_stream(sequence)
+        scene_seed = self.spec.scene_seed(sequence)
+        scene.reset(scene_seed)
         m, d = scene.model, scene.data
         n_sub = max(1, int(round(FRAME_DT / m.opt.timestep)))
         for k in range(self.spec.frames_in(sequence)):
@@ -125,8 +144,10 @@ class _SequenceWriter:
                     mujoco.mj_step(m, d)
             frame = scene.observe()
             labels = ground_truth(scene, frame, scene.camera)
+            origin = {"scene_seed": scene_seed, "seed_stream": stream, "scene_key": scene_key(self.spec.scene,
+                                                                                               scene.config)}
             dataset.write_frame(self.root, dataset.frame_id(sequence, k), frame, labels, sequence, split,
-                                self.spec.float_depth, scene.camera)
+                                self.spec.float_depth, scene.camera, origin)
         return self.spec.frames_in(sequence)
 
     def close(self) -> None:

@@ -75,8 +75,9 @@ def rectangle_corners(center: np.ndarray, angle: float, length: float, height: f
 
 # ---- writing one frame ----------------------------------------------------------------
 def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], sequence: int, split: str,
-                float_depth: bool = False, camera: str | None = None) -> None:
-    """Write the images of a frame, then its JSON (the JSON marks the frame complete)."""
+                float_depth: bool = False, camera: str | None = None, origin: dict | None = None) -> None:
+    """Write the images of a frame, then its JSON (the JSON marks the frame complete).  origin: the scene id,
+    scene seed and seed stream the frame's scene came from."""
     depth_mm = np.where(np.isfinite(frame.depth), np.round(frame.depth * 1000.0), 0).clip(0, 65535)
     _imwrite(root / "rgb" / f"{fid}.png", frame.rgb[..., ::-1])
     _imwrite(root / "depth" / f"{fid}.png", depth_mm.astype(np.uint16))
@@ -86,7 +87,7 @@ def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], seq
     record = {
         "id": fid, "sequence": sequence, "split": split, "width": frame.shape[1], "height": frame.shape[0],
         "K": frame.K.tolist(), "T_world_camera": frame.T_world_camera.tolist(), "time": frame.time,
-        "camera": camera,
+        "camera": camera, **(origin or {}),
         "labels": [dict(lab.to_dict(), labeled=is_labeled(lab)) for lab in labels],
     }
     tmp = root / "frames" / f"{fid}.json.tmp"
@@ -129,6 +130,20 @@ def split_ids(root: Path, split: str) -> list[str]:
         valid = [s for s in SPLITS if s in splits] + sorted(set(splits) - set(SPLITS))
         raise DatasetError(f"unknown split {split!r}; valid: {', '.join(valid)}")
     return splits[split]
+
+
+def training_record(frames: list[tuple[Path, str]]) -> list[dict]:
+    """What a weights file records of its training data: per dataset its folder name, the seed stream of
+    its scenes and the scenes trained on (scene key, sim.config.scene_key -> sorted scene seeds; frames
+    made before datagen recorded their scene have none)."""
+    out: dict[str, dict[str, set[int]]] = {}
+    for root, fid in frames:
+        scenes = out.setdefault(Path(root).name, {})
+        rec = read_record(Path(root), fid)
+        if "scene_seed" in rec:
+            scenes.setdefault(rec["scene_key"], set()).add(rec["scene_seed"])
+    return [{"dataset": name, "seed_stream": "datagen: [seed, 0x5EED, split, index]",
+             "scenes": {k: sorted(v) for k, v in scenes.items()}} for name, scenes in out.items()]
 
 
 def read_record(root: Path, fid: str) -> dict:

@@ -10,6 +10,7 @@ import numpy as np
 
 from detector.proposer import describe, make_proposer, propose
 from experiments import dataset, evaluation, pictures, plots
+from experiments.overlap import warn_overlap
 from experiments.results import write_json_atomic, write_text_atomic
 from sim.cells.base import TOP_CAMERA
 from sim.observation import Truth, observation_of
@@ -47,6 +48,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     for a in gt["annotations"]:
         rects_of.setdefault(a["image_id"], []).extend(np.array(r) for r in a.get("grasp_rects", ()))
     proposer = make_proposer(proposer_name, **(proposer_args or {}))
+    overlap = warn_overlap(proposer_name, proposer, dataset.training_record([(root, fid) for fid in ids])[0]["scenes"])
     out.mkdir(parents=True, exist_ok=True)
     detections, at_threshold, latencies, top_rects, gt_rects, err_px, err_mm, examples = [], [], [], [], [], [], [], []
     boxed = False
@@ -86,7 +88,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     lat = np.asarray(latencies)
     metrics.update(
         proposer=proposer_name, **describe(proposer), data=str(root), split=split, frames=len(ids),
-        detections=len(detections), detections_at_threshold=len(at_threshold),
+        detections=len(detections), detections_at_threshold=len(at_threshold), overlap_warning=overlap,
         center_error_px=float(np.mean(err_px)) if err_px else None,
         center_error_px_median=float(np.median(err_px)) if err_px else None,
         center_error_mm=float(np.mean(err_mm)) if err_mm else None,

@@ -25,8 +25,9 @@ from controllers.judge import Outcome, TrialRow, intended_part
 from detector.proposer import describe, make_proposer, proposer_seed
 from experiments import results
 from experiments.metrics import format_table, summarize
+from experiments.overlap import warn_overlap
 from experiments.video import TrialVideo
-from sim.config import SceneConfig
+from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.scene import Scene
 
@@ -172,6 +173,8 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
     video: record the first `video` trials as MP4 under out/videos/."""
     video_dir = out / "videos" if video > 0 else None
     done = prepare_run_dir(out, spec, resume)
+    warn_overlap(spec.proposer, make_proposer(spec.proposer, **spec.proposer_args),
+                 {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]
     rows_path = out / "attempts.jsonl"
     bar = None

@@ -245,6 +245,16 @@ SCENES: dict[str, SceneConfig] = {
 """Registered scene ids and their default configs."""
 
 
+def scene_key(scene_id: str, config: SceneConfig | dict) -> str:
+    """What names a scene beside its seed: "bin-v0:" and a digest of the config (the same seed in the same
+    config gives the same scene)."""
+    import hashlib
+    import json
+
+    d = config.to_dict() if isinstance(config, SceneConfig) else config
+    return f"{scene_id}:{hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]}"
+
+
 def scene_config(scene_id: str) -> SceneConfig:
     """Default config of a registered scene; the error names the valid ids."""
     try:

@@ -165,3 +165,20 @@ def test_stats_and_report(tiny, tmp_path):
     assert "classical" in text and (tmp_path / "rep" / "pareto.png").exists()
     with pytest.raises(ValueError, match="holds no trial run"):
         write_report([tmp_path / "st"], tmp_path / "rep2")
+
+
+def test_no_test_scene_of_one_dataset_is_a_training_scene_of_another():
+    """Seed streams name their split: the same --seed with other sizes and ratios shares test scenes with
+    other test splits at most, never with a training split."""
+    a = DatagenSpec(scene="bin-v0", scene_config=SceneConfig(), frames=40, seed=0)
+    b = DatagenSpec(scene="bin-v0", scene_config=SceneConfig(), frames=25, seed=0, split_ratios=(1, 1, 3))
+    by_split = {}
+    for spec in (a, b):
+        for s, split in enumerate(spec.sequence_splits()):
+            by_split.setdefault(split, set()).add(spec.scene_seed(s))
+    assert by_split["train"] and by_split["test"] and not by_split["train"] & (by_split["test"] | by_split["val"])
+    from experiments.trials import TrialSpec
+
+    run = TrialSpec(scene="bin-v0", scene_config=SceneConfig(), proposer="oracle", seed=0)
+    trials = {run.trial_seed(i) for i in range(200)}
+    assert not trials & by_split["train"]

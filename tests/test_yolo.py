@@ -237,6 +237,15 @@ def test_train_checkpoints_and_resumes(tmp_path):
         train(cfg, progress=False)
     again = train(cfg, resume=True, progress=False)  # nothing left to do: the history comes back
     assert again["history"] == first["history"]
+    # The weights record their training scenes; eval warns where a test split is made of them, not elsewhere.
+    from experiments.eval_run import evaluate
+
+    weights = {"weights": str(tmp_path / "run" / "best.pt")}
+    recorded = load_weights(tmp_path / "run" / "best.pt").weights_extra["training_data"][0]
+    assert recorded["dataset"] == "data" and sum(map(len, recorded["scenes"].values())) == 7  # 7 of 10 sequences
+    seen = evaluate("yolov8-n", data, "train", tmp_path / "e1", weights)["overlap_warning"]
+    assert seen.startswith("warning: 7 of 7 test scenes")
+    assert evaluate("yolov8-n", data, "test", tmp_path / "e2", weights)["overlap_warning"] is None
 
 
 def test_crops_mosaics_and_flips_keep_boxes_on_their_parts(tmp_path):

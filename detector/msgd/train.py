@@ -146,7 +146,8 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
         keep = cfg.folds or acc["cornell_accuracy"] >= best
         if keep:
             best = max(best, acc["cornell_accuracy"])
-            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **acc, "train_config": cfg.to_dict()})
+            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **acc, "train_config": cfg.to_dict(),
+                                                  "training_data": dataset.training_record(train_frames)})
         save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng, {"epoch": epoch, "best": best, "history": history})
         write_training_log(out, history, ("grasp", "background", "box"), ("cornell_accuracy",))
         if cfg.folds and epoch + 1 == cfg.epochs:

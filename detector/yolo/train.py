@@ -111,6 +111,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     model_cfg = cfg.model_config(num_classes=len(class_ids), class_ids=class_ids)
     model = Detector(model_cfg)
     opt = torch.optim.SGD(_param_groups(model, cfg.weight_decay), lr=cfg.lr0, momentum=cfg.momentum, nesterov=True)
+    training_data = dataset.training_record([(r, f) for r in roots for f in dataset.split_ids(r, "train")])
     samples = DetectionSamples(roots, "train", class_ids, crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed)
     for root in roots:
         if not dataset.split_ids(root, "val"):
@@ -161,7 +162,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         history.append(row)
         if fitness > best:
             best, stale = fitness, 0
-            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **metrics, "train_config": cfg.to_dict()})
+            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **metrics, "train_config": cfg.to_dict(),
+                                                  "training_data": training_data})
         else:
             stale += 1
         save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng,
