@@ -132,7 +132,12 @@ def _build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     rp = sub.add_parser("report", help="S0-style tables (Markdown + CSV) and a Pareto plot from run folders")
     rp.add_argument("dirs", type=Path, nargs="+", help="folders of `binpick trials` and `binpick eval` runs")
-    rp.add_argument("--out", type=Path, required=True, help="report folder")
+    rp.add_argument("--out", type=Path, default=None, help="report folder (report.md, CSVs, plots)")
+    rp.add_argument("--table", default=None, help="print one README table instead: scenes, proposers, pairs, light")
+    rp.add_argument("--by", default=None, choices=["light"], help="print success by a drawn value (= --table light)")
+    rp.add_argument("--before", type=Path, default=None, help="--table scenes: closed_loop.csv of an earlier report")
+    rp.add_argument("--ship", type=Path, default=None, metavar="DEST",
+                    help="copy the runs' records (config, summary or metrics, rows gzip-compressed) into DEST/NAME")
     r = sub.add_parser("render", help="write PNGs of one seeded scene: labelled RGB, depth, segmentation, view")
     r.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
     r.add_argument("--seed", type=int, default=0, help="scene seed")
@@ -291,6 +296,23 @@ def _train_msgd(args) -> int:
 
 def _cmd_report(args) -> int:
     from experiments.report import write_report
+
+    missing = [str(d) for d in args.dirs if not d.is_dir()]
+    if missing:
+        raise ValueError(f"not a run folder: {', '.join(missing)}")
+    if args.ship is not None:
+        from experiments.results import ship_run
+
+        for d in args.dirs:
+            print(ship_run(d, args.ship))
+        return 0
+    if args.table or args.by:
+        from experiments.readme_tables import readme_table
+
+        print(readme_table(args.dirs, args.table or args.by, args.before), end="")
+        return 0
+    if args.out is None:
+        raise ValueError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
 
     print(write_report(args.dirs, args.out))
     print(f"report in {args.out}/ (report.md, *.csv, pareto.png)")

@@ -15,8 +15,9 @@ import json
 from pathlib import Path
 
 from controllers.judge import Outcome
+from experiments.metrics import summarize
 from experiments.plots import plt
-from experiments.results import write_text_atomic
+from experiments.results import run_rows, write_text_atomic
 from sim.config import SCENES
 
 REASONS = tuple(o.value for o in Outcome if not o.is_success)
@@ -44,12 +45,25 @@ def setting(run_dir: Path, scene: str) -> str:
     return f"{scene} [{'; '.join(changed)}]" if changed else scene
 
 
+NAMING = ("scene", "proposer", "seed", "proposer_label", "proposer_backend", "proposer_recipe")
+
+
+def trial_run(d: Path) -> dict:
+    """A trial run folder's summary, computed again from its rows (attempts.jsonl or .jsonl.gz) where it has
+    them; the naming (proposer label, backend, recipe) comes from its summary.json."""
+    summary = json.loads((d / "summary.json").read_text())
+    rows = run_rows(d)
+    if rows:
+        summary = summarize(sorted(rows, key=lambda r: r["trial"])) | {k: summary[k] for k in NAMING if k in summary}
+    sensors = sorted({r.get("sensor") or "ideal (before sensor models)" for r in rows})
+    return summary | {"dir": str(d), "setting": setting(d, summary["scene"]), "sensor": ", ".join(sensors) or "-"}
+
+
 def _load(dirs: list[Path]) -> tuple[list[dict], list[dict], list[dict]]:
     trials, evals, folds = [], [], []
     for d in dirs:
         if (d / "summary.json").is_file():
-            summary = json.loads((d / "summary.json").read_text())
-            trials.append(summary | {"dir": str(d), "setting": setting(d, summary["scene"])})
+            trials.append(trial_run(d))
         elif (d / "metrics.json").is_file():
             evals.append(json.loads((d / "metrics.json").read_text()) | {"dir": str(d)})
         elif (d / "fold.json").is_file():
@@ -75,14 +89,14 @@ def write_report(dirs: list[Path], out: Path) -> str:
     out.mkdir(parents=True, exist_ok=True)
     lines = ["# binpick report", ""]
     if trials:
-        head = ["proposer", "scene", "trials", "success %", "95% CI", "center px (mean/median)",
+        head = ["proposer", "scene", "sensor", "trials", "success %", "95% CI", "center px (mean/median)",
                 "center mm (mean/median)", "jitter px (median)", "latency ms (median)", "s/trial"]
         rows = []
         for s in trials:
             px, mm = s["center_error_px"], s["center_error_mm"]
             lo, hi = s["success_ci95"]
             jitter = s.get("jitter_px", {}).get("median") if isinstance(s.get("jitter_px"), dict) else None
-            rows.append([_name(s), s["setting"], s["trials"], f"{100 * s['success_rate']:.1f}",
+            rows.append([_name(s), s["setting"], s["sensor"], s["trials"], f"{100 * s['success_rate']:.1f}",
                          f"{100 * lo:.1f}-{100 * hi:.1f}", f"{_f(px['mean'])} / {_f(px['median'])}",
                          f"{_f(mm['mean'])} / {_f(mm['median'])}", _f(jitter), _f(s["detect_ms"]["median"], 1),
                          _f(s["seconds_per_trial"])])
@@ -171,8 +185,7 @@ def _cornell(evals: list[dict], folds: list[dict], out: Path) -> list[str]:
 
 
 def _attempts(run: dict) -> list[dict]:
-    path = Path(run["dir"]) / "attempts.jsonl"
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    return run_rows(Path(run["dir"]))
 
 
 def _sorting(trials: list[dict], out: Path) -> list[str]:

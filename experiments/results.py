@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
+import shutil
 from pathlib import Path
 
 
@@ -61,3 +63,30 @@ def write_text_atomic(path: Path, text: str) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
+
+
+def run_rows(run_dir: Path) -> list[dict]:
+    """The rows of a trial run folder: attempts.jsonl, or attempts.jsonl.gz as shipped under docs/results/."""
+    packed = run_dir / "attempts.jsonl.gz"
+    if packed.is_file():
+        return [json.loads(line) for line in gzip.decompress(packed.read_bytes()).decode("utf-8").splitlines()
+                if line.strip()]
+    return read_rows(run_dir / "attempts.jsonl")
+
+
+def ship_run(run_dir: Path, dest: Path) -> Path:
+    """Copy a run folder's record (config.json, summary.json or metrics.json, the rows gzip-compressed with no
+    timestamp, so the same rows give the same bytes) to dest/<its name>; returns that folder."""
+    out = dest / run_dir.name
+    out.mkdir(parents=True, exist_ok=True)
+    for name in ("config.json", "summary.json", "metrics.json"):
+        if (run_dir / name).is_file():
+            shutil.copyfile(run_dir / name, out / name)
+    rows = run_rows(run_dir)
+    if rows:
+        rows = sorted(rows, key=lambda r: r["trial"])
+        data = "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows).encode("utf-8")
+        tmp = out / "attempts.jsonl.gz.tmp"
+        tmp.write_bytes(gzip.compress(data, compresslevel=9, mtime=0))
+        os.replace(tmp, out / "attempts.jsonl.gz")
+    return out

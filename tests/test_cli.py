@@ -30,6 +30,11 @@ from experiments.cli import main
          "valid: image, object"),
         (["train", "--model", "yolov8-n", "--data", "d", "--out", "o", "--folds", "5"], "belong to --model msgd"),
         (["measure", "anchors"], "needs --data"),
+        (["trials", "--set", "sensor=kinect"], "valid: ideal, structured-light, active-stereo"),
+        (["trials", "--set", "sensor.model=kinect"], "valid: ideal, structured-light, active-stereo, custom"),
+        (["trials", "--proposer", "classical", "--proposer-set", "privileged=true"], "only the oracle"),
+        (["report", "no-such-run", "--table", "scenes"], "not a run folder"),
+        (["report", "docs/results", "--table", "nope"], "valid: scenes, proposers, pairs, light"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):

@@ -35,3 +35,33 @@ def test_rows_append_and_torn_line_is_cut(tmp_path):
         f.write('{"trial": 2')
     assert [r["trial"] for r in read_rows(path)] == [0, 1]
     assert path.read_text().endswith("\n")
+
+
+def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
+    from experiments.paired import paired_comparison
+
+    def rows(successes):
+        return [{"trial": i, "seed": 100 + i, "success": s} for i, s in enumerate(successes)]
+
+    # 40 trials: both succeed on 30, A alone on 6, B alone on 1, neither on 3.
+    a = rows([True] * 30 + [True] * 6 + [False] * 1 + [False] * 3)
+    b = rows([True] * 30 + [False] * 6 + [True] * 1 + [False] * 3)
+    c = paired_comparison(a, b)
+    assert (c["n"], c["a_only"], c["b_only"]) == (40, 6, 1)
+    assert c["diff"] == pytest.approx(5 / 40)
+    assert c["mcnemar_p"] == pytest.approx(0.125)  # 2 * P(X <= 1), X ~ Binomial(7, 0.5) = 2 * 8/128
+    lo, hi = c["ci95"]
+    assert lo < c["diff"] < hi and c["verdict"] == ("A better" if lo > 0 else "inconclusive")
+    # Where the pairs are uncorrelated (both * neither == a_only * b_only) the interval is Newcombe's hybrid
+    # score interval for two independent proportions, from the two Wilson intervals alone.
+    ind = paired_comparison(rows([True] * 8 + [True] * 4 + [False] * 4 + [False] * 2),
+                            rows([True] * 8 + [False] * 4 + [True] * 4 + [False] * 2))
+    (l1, u1), p1 = wilson_interval(12, 18), 12 / 18
+    half = ((p1 - l1) ** 2 + (u1 - p1) ** 2) ** 0.5
+    assert ind["ci95"] == pytest.approx([-half, half])
+    same = paired_comparison(a, a)
+    assert same["diff"] == 0 and same["verdict"] == "inconclusive" and same["mcnemar_p"] == 1.0
+    wide = paired_comparison(rows([True] * 70 + [False] * 30), rows([False] * 70 + [True] * 30))
+    assert wide["verdict"] == "A better" and wide["mcnemar_p"] < 0.05
+    with pytest.raises(ValueError, match="share no trial"):
+        paired_comparison(a, [{"trial": 0, "seed": 1, "success": True}])

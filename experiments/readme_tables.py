@@ -1,0 +1,119 @@
+"""The README's tables, made from shipped run folders: `binpick report DIRS --table NAME`.
+
+Each README table stands under a comment naming the command that makes it
+(`<!-- binpick report docs/results/... --table scenes -->`); a test makes every one of them again from the
+rows under docs/results/ and compares.  Tables:
+
+- scenes: one row per run: scene (and its options), sensor, success with its 95% Wilson interval,
+  failures by reason, seconds per trial; `--before CSV` adds the success a report's closed_loop.csv gave
+  for the same setting (an earlier run).
+- proposers: proposer x scene: successes / trials (95% CI), mean centre error, jitter median on a belt.
+- pairs: per scene, every two proposers on the same trial seeds: difference of success with Newcombe's
+  paired interval, McNemar's exact p and the verdict (experiments.paired).
+- light: success by the light level each trial drew (`--by light`).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+from pathlib import Path
+
+from experiments.metrics import wilson_interval
+from experiments.paired import paired_comparison
+from experiments.report import _name, trial_run
+from experiments.results import run_rows
+
+TABLES = ("scenes", "proposers", "pairs", "light")
+
+
+def _md(head: list[str], rows: list[list]) -> str:
+    return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+                      *("| " + " | ".join(map(str, r)) + " |" for r in rows)]) + "\n"
+
+
+def _rate(k: int, n: int) -> str:
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%)" if k == n else \
+        f"{100 * k / n:.1f}% ({100 * lo:.1f}-{100 * hi:.1f}%)"
+
+
+def _before(path: Path | None) -> dict[tuple[str, str], str]:
+    if path is None:
+        return {}
+    with open(path, newline="") as f:
+        return {(r["proposer"], r["scene"]): f"{float(r['success %']):.1f}% ({r['95% CI']}%)"
+                for r in csv.DictReader(f)}
+
+
+def scenes(runs: list[dict], before: Path | None = None) -> str:
+    old = _before(before)
+    head = ["scene", "sensor", "success (95% CI)", "failures", "s/trial (2 workers)"]
+    head += ["before (ideal depth, earlier judge)"] if old else []
+    rows = []
+    for s in runs:
+        failures = ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items(), key=lambda kv: -kv[1])) or "none"
+        row = [f"`{s['setting']}`", s["sensor"], _rate(s["successes"], s["trials"]), failures,
+               f"{s['seconds_per_trial']:.1f}"]
+        rows.append(row + ([old.get((s["proposer"], s["setting"]), "-")] if old else []))
+    return _md(head, rows)
+
+
+def proposers(runs: list[dict]) -> str:
+    settings = list(dict.fromkeys(s["setting"] for s in runs))
+    names = list(dict.fromkeys(_name(s) for s in runs))
+    cell = {}
+    for s in runs:
+        text = _rate(s["successes"], s["trials"])
+        if s["center_error_px"]["mean"] is not None and s["proposer"] != "oracle":
+            text += f", {s['center_error_px']['mean']:.2f} px"
+        if s["setting"].startswith(("conveyor", "bits")) and s["jitter_px"]["median"] is not None:
+            text += f", jitter {s['jitter_px']['median']:.2f} px"
+        cell[(_name(s), s["setting"])] = text
+    return _md(["proposer", *settings], [[n, *(cell.get((n, st), "-") for st in settings)] for n in names])
+
+
+def pairs(runs: list[dict]) -> str:
+    head = ["scene", "A", "B", "trials", "success A - B", "95% CI (Newcombe, paired)", "McNemar exact p", "verdict"]
+    rows = []
+    for setting in dict.fromkeys(s["setting"] for s in runs):
+        here = sorted((s for s in runs if s["setting"] == setting), key=lambda s: -s["success_rate"])
+        for a, b in itertools.combinations(here, 2):
+            c = paired_comparison(run_rows(Path(a["dir"])), run_rows(Path(b["dir"])))
+            lo, hi = c["ci95"]
+            verdict = {"A better": f"{_name(a)} better", "B better": f"{_name(b)} better"}.get(c["verdict"],
+                                                                                                "inconclusive")
+            rows.append([f"`{setting}`", _name(a), _name(b), c["n"], f"{100 * c['diff']:+.1f} pts",
+                         f"{100 * lo:+.1f} to {100 * hi:+.1f}", f"{c['mcnemar_p']:.3f}", verdict])
+    return _md(head, rows)
+
+
+def by_draw(runs: list[dict], draw: str = "light") -> str:
+    """Success by the value each trial drew (`light`: the key light's level)."""
+    key = {"light": "light_level"}[draw]
+    head = ["proposer", "scene", draw, "success (95% CI)"]
+    rows = []
+    for s in runs:
+        groups: dict[float, list[bool]] = {}
+        for r in run_rows(Path(s["dir"])):
+            if key in (r.get("draws") or {}):
+                groups.setdefault(r["draws"][key], []).append(r["success"])
+        rows += [[_name(s), f"`{s['setting']}`", f"{level:g}", _rate(sum(v), len(v))]
+                 for level, v in sorted(groups.items(), reverse=True)]
+    if not rows:
+        raise ValueError(f"no row of these runs records a {draw} draw (runs made before rows held their draws)")
+    return _md(head, rows)
+
+
+def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> str:
+    """One README table from trial run folders (in the order given)."""
+    if table not in TABLES:
+        raise ValueError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
+    runs = [trial_run(d) for d in dirs if (d / "summary.json").is_file()]
+    if not runs:
+        raise ValueError("none of these folders holds a trial run (summary.json)")
+    if table == "scenes":
+        return scenes(runs, before)
+    if table == "light":
+        return by_draw(runs, "light")
+    return {"proposers": proposers, "pairs": pairs}[table](runs)
