@@ -145,17 +145,20 @@ def _compile_with_bags(spec: mujoco.MjSpec, bags: list[tuple[str, str]]) -> mujo
     return mujoco.MjSpec.from_string(xml).compile()
 
 
-def _randomize_surfaces(spec: mujoco.MjSpec, floor_geoms: tuple[str, ...], rng: np.random.Generator) -> None:
+def _randomize_surfaces(spec: mujoco.MjSpec, floor_geoms: tuple[str, ...], rng: np.random.Generator) -> dict:
     """A drawn colour and a speckled texture (random dots of another drawn colour) for the table and the
-    floors parts lie on."""
+    floors parts lie on; returns the draws (geom -> base colour, dot colour, dot density)."""
+    drawn = {}
     for name in floor_geoms:
         geom = spec.geom(name)
         if geom is None:
             continue
         base, dots = rng.uniform(0.15, 0.75, 3), rng.uniform(0.1, 0.9, 3)
+        density = float(rng.uniform(0.02, 0.2))
+        drawn[name] = [base.round(4).tolist(), dots.round(4).tolist(), round(density, 4)]
         spec.add_texture(name=f"{name}_texture", type=mujoco.mjtTexture.mjTEXTURE_2D,
                          builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT, width=256, height=256, rgb1=base.tolist(),
-                         rgb2=base.tolist(), mark=mujoco.mjtMark.mjMARK_RANDOM, random=float(rng.uniform(0.02, 0.2)),
+                         rgb2=base.tolist(), mark=mujoco.mjtMark.mjMARK_RANDOM, random=density,
                          markrgb=dots.tolist())
         mat = spec.add_material(name=f"{name}_material", texrepeat=[4, 4], texuniform=True)
         textures = list(mat.textures)
@@ -163,6 +166,7 @@ def _randomize_surfaces(spec: mujoco.MjSpec, floor_geoms: tuple[str, ...], rng: 
         mat.textures = textures
         geom.material = mat.name
         geom.rgba = [1.0, 1.0, 1.0, 1.0]
+    return drawn
 
 
 def _add_wrist_camera(spec: mujoco.MjSpec, fovy: float) -> None:
@@ -320,7 +324,7 @@ class Scene:
         draws = _add_environment(spec, cfg, look_rng)
         self.cell.build(spec)
         if cfg.randomize.surfaces:
-            _randomize_surfaces(spec, self.cell.floor_geoms, look_rng)
+            draws["surfaces"] = _randomize_surfaces(spec, self.cell.floor_geoms, look_rng)
         if cfg.camera_mount == "wrist":
             _add_wrist_camera(spec, cfg.fovy)
         if self.tool == "suction":

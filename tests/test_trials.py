@@ -54,3 +54,23 @@ def test_killed_run_resumes_without_losing_trials(tmp_path):
                 "seconds_per_trial"):
         assert key in saved
     assert {"mean", "median"} <= set(saved["center_error_px"])
+
+
+def test_rows_hold_every_draw_and_report_breaks_a_run_down_by_light(tmp_path, capsys):
+    from experiments.cli import main
+    from sim.config import RandomizationConfig
+
+    cfg = SceneConfig(parts=3, width=320, height=240,
+                      randomize=RandomizationConfig(light_levels=(1.0, 0.4), light_dir_deg=20, colours=True,
+                                                    surfaces=True, camera_mm=5, camera_deg=1))
+    spec = TrialSpec(scene="bin-v0", scene_config=cfg, proposer="classical", seed=4)
+    run_trials(spec, 6, tmp_path / "run", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "run" / "attempts.jsonl").read_text().splitlines()]
+    draws = [r["draws"] for r in rows]
+    assert {d["light_level"] for d in draws} == {1.0, 0.4}
+    assert all(len(d["part_rgba"]) == 3 and d["surfaces"] and len(d["light_dir"]) == 3 for d in draws)
+    assert all(0 < max(map(abs, d["camera_offset_mm"])) <= 5 and d["sensor_seed"][0] == r["seed"]
+               for d, r in zip(draws, rows, strict=True))
+    assert main(["report", str(tmp_path / "run"), "--by", "light"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert [line.split(" | ")[2] for line in table[2:]] == ["1", "0.4"]  # one row per drawn level, brightest first
