@@ -197,7 +197,7 @@ class GraspExecutor:
             res = self.ik.solve(T, q, q_posture=q)
             if not res.converged:
                 raise Failure(Outcome.IK_FAIL, f"IK did not converge ({res.pos_err * 1000:.1f} mm, "
-                                              f"{np.degrees(res.rot_err):.1f} deg)")
+                                               f"{np.degrees(res.rot_err):.1f} deg)")
             if np.abs(res.q - q).max() > 0.5:
                 raise Failure(Outcome.IK_FAIL, "IK path jumps between configurations")
             path.append(res.q)
@@ -362,7 +362,7 @@ class GraspExecutor:
             if not cell.extracted(self.scene, held):
                 low = float(self.scene.flex_vertices(held)[:, 2].min())
                 raise Failure(Outcome.SLIP, f"the bag caught on the way out (lowest point {low * 1000:.0f} mm, "
-                                           f"needle tip {self._tip()[2] * 1000:.0f} mm)")
+                                            f"needle tip {self._tip()[2] * 1000:.0f} mm)")
             phase = Phase.HOLD
             self._watch = lambda: self._suction_holds(Phase.HOLD)
             for _ in range(int(round(cfg.hold_s / cfg.control_dt))):
