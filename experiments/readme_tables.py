@@ -11,12 +11,15 @@ rows under docs/results/ and compares.  Tables:
 - pairs: per scene, every two proposers on the same trial seeds: difference of success with Newcombe's
   paired interval, McNemar's exact p and the verdict (experiments.paired).
 - light: success by the light level each trial drew (`--by light`).
+- detection: eval folders: model x test split, mAP50 / mAP50-95 / AP_small, and the counts at the
+  proposer's own threshold (precision / recall).
 """
 
 from __future__ import annotations
 
 import csv
 import itertools
+import json
 from pathlib import Path
 
 from experiments.metrics import wilson_interval
@@ -24,7 +27,7 @@ from experiments.paired import paired_comparison
 from experiments.report import _name, trial_run
 from experiments.results import run_rows
 
-TABLES = ("scenes", "proposers", "pairs", "light")
+TABLES = ("scenes", "proposers", "pairs", "light", "detection")
 
 
 def _md(head: list[str], rows: list[list]) -> str:
@@ -105,10 +108,28 @@ def by_draw(runs: list[dict], draw: str = "light") -> str:
     return _md(head, rows)
 
 
+def detection(evals: list[dict]) -> str:
+    datas = list(dict.fromkeys(f"{Path(e['data']).name} ({e['frames']})" for e in evals))
+    cell = {}
+    for e in evals:
+        t = e.get("at_threshold") or {}
+        text = " / ".join(f"{e[k]:.3f}" if e[k] is not None else "-" for k in ("map50", "map50_95", "ap_small"))
+        if t:
+            text += f"; at threshold P {t['precision']:.2f} R {t['recall']:.2f}"
+        cell[(_name(e), f"{Path(e['data']).name} ({e['frames']})")] = text
+    names = list(dict.fromkeys(_name(e) for e in evals))
+    return _md(["model", *datas], [[n, *(cell.get((n, d), "-") for d in datas)] for n in names])
+
+
 def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> str:
-    """One README table from trial run folders (in the order given)."""
+    """One README table from run folders (in the order given)."""
     if table not in TABLES:
         raise ValueError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
+    if table == "detection":
+        evals = [json.loads((d / "metrics.json").read_text()) for d in dirs if (d / "metrics.json").is_file()]
+        if not evals:
+            raise ValueError("none of these folders holds an eval run (metrics.json)")
+        return detection(evals)
     runs = [trial_run(d) for d in dirs if (d / "summary.json").is_file()]
     if not runs:
         raise ValueError("none of these folders holds a trial run (summary.json)")
