@@ -13,6 +13,8 @@ import signal
 import sys
 from pathlib import Path
 
+from sim.errors import BinpickError
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2
@@ -407,6 +409,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         print(f"binpick: error: {e}", file=sys.stderr)
         return 2
+    except BinpickError as e:  # not bad input: the simulation itself failed (a blow-up), or a proposer peeked
+        print(f"binpick: error: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("binpick: interrupted; finished trials are saved, rerun with --resume", file=sys.stderr)
         return 130

@@ -24,6 +24,7 @@ import numpy as np
 from experiments import dataset
 from experiments.results import claim_run_folder, write_json_atomic
 from sim.config import SceneConfig, scene_key
+from sim.errors import SimulationInvalid
 from sim.labels import ground_truth
 from sim.scene import Scene
 
@@ -135,7 +136,11 @@ class _SequenceWriter:
         scene = self.scenes[self.split_types[split]]
         stream = self.spec.seed_stream(sequence)
         scene_seed = self.spec.scene_seed(sequence)
-        scene.reset(scene_seed)
+        try:
+            scene.reset(scene_seed)
+        except SimulationInvalid as e:  # no frames of a blown-up scene, and no silent gap either
+            raise SimulationInvalid(f"sequence {sequence} (scene seed {scene_seed}): {e}; no frame of it is "
+                                    "written (another --seed or a smaller --set timestep avoids it)") from None
         m, d = scene.model, scene.data
         n_sub = max(1, int(round(FRAME_DT / m.opt.timestep)))
         for k in range(self.spec.frames_in(sequence)):
