@@ -12,7 +12,7 @@ from sim.observation import Observation, Truth, sealed
 
 
 class Proposer(Protocol):
-    """propose(observation) -> candidates sorted by score, best first (docs/proposer-api.md).
+    """propose(observation) -> candidates sorted by score, best first (docs/DESIGN.md: the data flow).
 
     reset(seed) is called once after every scene reset, before the first propose(), with a seed of the
     proposer's own stream (derived from the trial seed; it tells nothing about the scene); proposers

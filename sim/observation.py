@@ -98,7 +98,7 @@ class _SealedScene:
     def __getattribute__(self, name: str):
         who = object.__getattribute__(self, "_sealed_for")
         raise TruthAccessError(f"proposer {who!r} touched the scene's {name!r}: ground truth is for the judge "
-                               "and privileged proposers (declare privileged = True)")
+                               "and the privileged oracle; a proposer sees only its Observation")
 
     def __setattr__(self, name: str, value) -> None:
         self.__getattribute__(name)
