@@ -24,6 +24,7 @@ from sim.camera import camera_pose_from_mujoco, project
 from sim.scene import WRIST_CAMERA, Scene
 
 MIN_VIEWS = 6
+MAX_VIEWS = 200  # --views: more adds nothing to a checkerboard calibration but minutes
 
 
 @dataclass(frozen=True)

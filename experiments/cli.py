@@ -167,11 +167,8 @@ def _build_parser() -> argparse.ArgumentParser:
 
 def _cmd_trials(args) -> int:
     from experiments.trials import TrialSpec, run_trials
-    if args.trials < 1:
-        raise ValueError(f"--trials must be >= 1, got {args.trials}")
+
     _check_workers(args.workers)
-    if args.video < 0:
-        raise ValueError(f"--video must be >= 0 trials, got {args.video}")
     config = _scene_config(args)
     if args.out is None:
         import time
@@ -323,11 +320,11 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from controllers.calibration import MIN_VIEWS, calibrate
+    from controllers.calibration import MAX_VIEWS, MIN_VIEWS, calibrate
     from sim.scene import Scene
 
-    if args.views < MIN_VIEWS:
-        raise ValueError(f"--views must be >= {MIN_VIEWS}, got {args.views}")
+    if not MIN_VIEWS <= args.views <= MAX_VIEWS:
+        raise ValueError(f"--views must be {MIN_VIEWS}-{MAX_VIEWS}, got {args.views}")
     scene = Scene(_scene_config(args))
     result = calibrate(scene, args.seed, views=args.views)
     scene.close()

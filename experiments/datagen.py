@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from experiments import dataset
-from experiments.results import claim_run_folder, write_json_atomic
+from experiments.results import check_count, check_seed, claim_run_folder, run_lock, write_json_atomic
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.labels import ground_truth
@@ -48,8 +48,8 @@ class DatagenSpec:
     float_depth: bool = False
 
     def __post_init__(self) -> None:
-        if self.frames < 1:
-            raise ValueError(f"frames must be >= 1, got {self.frames}")
+        check_seed(self.seed)
+        check_count(self.frames, "--frames", 1, MAX_FRAMES)
         if not 1 <= self.sequence_length <= 300:
             raise ValueError(f"sequence_length must be 1-300, got {self.sequence_length}")
         if len(self.split_ratios) != 3 or min(self.split_ratios) < 0 or sum(self.split_ratios) == 0:
@@ -115,6 +115,7 @@ class DatagenSpec:
         return split_scene_seed(s["seed"], s["split"], s["index"])
 
 
+MAX_FRAMES = 1_000_000  # --frames
 SPLIT_STREAMS = {"train": 1, "val": 2, "test": 3}  # four-word entropy: unlike trials' [seed, index]
 
 
@@ -161,15 +162,23 @@ class _SequenceWriter:
 
 
 _writer: _SequenceWriter | None = None
+_writer_error: BaseException | None = None  # why this worker could not start (raised by its first task)
 
 
 def _init(spec: DatagenSpec, root: Path) -> None:
-    global _writer
+    """Start a worker; a failure is kept and raised by its first task (an initializer that raises makes the
+    pool start workers again and again, without end)."""
+    global _writer, _writer_error
     os.environ.setdefault("LP_NUM_THREADS", "1")  # one llvmpipe thread per worker process
-    _writer = _SequenceWriter(spec, root)
+    try:
+        _writer = _SequenceWriter(spec, root)
+    except BaseException as e:  # handed on to the parent by _write
+        _writer_error = e
 
 
 def _write(sequence: int) -> int:
+    if _writer_error is not None:
+        raise _writer_error
     return _writer.write(sequence)
 
 
@@ -180,6 +189,11 @@ def _prepare(root: Path, spec: DatagenSpec, resume: bool) -> None:
 
 def generate(spec: DatagenSpec, root: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
     """Write the dataset; returns counts and throughput (frames per second of this run)."""
+    with run_lock(root):
+        return _generate(spec, root, workers, resume, progress)
+
+
+def _generate(spec: DatagenSpec, root: Path, workers: int, resume: bool, progress: bool) -> dict:
     _prepare(root, spec, resume)
     todo = [s for s in range(spec.sequences)
             if not all((root / "frames" / f"{dataset.frame_id(s, k)}.json").exists() for k in range(spec.frames_in(s)))]

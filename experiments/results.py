@@ -2,11 +2,47 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import gzip
 import json
 import os
 import shutil
 from pathlib import Path
+
+MAX_SEED = 2**32 - 1  # run seeds: 0 .. MAX_SEED (numpy's SeedSequence takes any non-negative int; one range, named)
+
+
+def check_seed(seed: int, what: str = "--seed") -> None:
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"{what} must be 0-{MAX_SEED}, got {seed}")
+
+
+def check_count(value: int, name: str, low: int, high: int) -> None:
+    """A count option within its documented bounds, checked before any work starts."""
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be {low}-{high:,}, got {value:,}")
+
+
+@contextlib.contextmanager
+def run_lock(out: Path):
+    """Hold out/run.lock (an OS file lock, released when the process ends however it ends) while a run
+    writes into `out`; a second run on the same folder is refused with the first one's pid."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "run.lock"
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise ValueError(f"{out} is in use by another binpick run (pid {holder}); wait for it to end or use "
+                             "another --out folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock; the file stays (a stale one is harmless: nothing holds it)
 
 
 def append_row(path: Path, row: dict) -> None:
@@ -16,6 +52,14 @@ def append_row(path: Path, row: dict) -> None:
         f.write(line)
         f.flush()
         os.fsync(f.fileno())
+
+
+def unique_trials(rows: list[dict]) -> list[dict]:
+    """The first row of every trial index, sorted by it (a row written twice counts once)."""
+    seen: dict[int, dict] = {}
+    for r in rows:
+        seen.setdefault(r["trial"], r)
+    return [seen[k] for k in sorted(seen)]
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -47,7 +91,7 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
                              "use a new --out folder")
         if not resume:
             raise ValueError(f"{out} already holds a {what}; pass --resume to continue it or use a new --out folder")
-    elif any(out.iterdir()):
+    elif any(p.name != "run.lock" for p in out.iterdir()):
         raise ValueError(f"{out} is not empty and holds no {what}; use an empty or new --out folder")
     write_json_atomic(path, current)
 

@@ -43,6 +43,7 @@ class TrialSpec:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        results.check_seed(self.seed)
         make_proposer(self.proposer, **self.proposer_args)  # validates name and arguments
         Scene(self.scene_config).sample_layout(np.random.default_rng(0))  # the parts fit (else a clear error)
 
@@ -138,7 +139,11 @@ class TrialRunner:
 JITTER_FRAMES = 5  # frames at 30 Hz (the first is the one picked from) where parts move or the sensor is noisy
 JITTER_MATCH_PX = 20.0  # a later frame's candidate within this of the target's centre is its prediction
 
+MAX_TRIALS = 1_000_000  # --trials
+MAX_WORKERS = 64  # --workers
+
 _worker: TrialRunner | None = None
+_worker_error: BaseException | None = None  # why this worker could not start (raised by its first task)
 _video_dir: Path | None = None
 _video_count = 0
 
@@ -148,6 +153,16 @@ def _video_path(video_dir: Path | None, count: int, index: int) -> Path | None:
 
 
 def _init_worker(spec: TrialSpec, video_dir: Path | None = None, video_count: int = 0) -> None:
+    """Start a worker; a failure is kept and raised by its first task (an initializer that raises makes
+    the pool start workers again and again, without end)."""
+    global _worker_error
+    try:
+        _start_worker(spec, video_dir, video_count)
+    except BaseException as e:  # handed on to the parent by _run_in_worker
+        _worker_error = e
+
+
+def _start_worker(spec: TrialSpec, video_dir: Path | None, video_count: int) -> None:
     global _worker, _video_dir, _video_count
     _video_dir, _video_count = video_dir, video_count
     # One thread per worker process: workers already fill the cores, and oversubscribed
@@ -158,6 +173,8 @@ def _init_worker(spec: TrialSpec, video_dir: Path | None = None, video_count: in
 
 
 def _run_in_worker(index: int) -> dict:
+    if _worker_error is not None:
+        raise _worker_error
     return _worker.run(index, _video_path(_video_dir, _video_count, index))
 
 
@@ -171,6 +188,15 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
                progress: bool = True, video: int = 0) -> dict:
     """Run trials 0..trials-1 (skipping those already in `out`), then write the summary.
     video: record the first `video` trials as MP4 under out/videos/."""
+    results.check_count(trials, "--trials", 1, MAX_TRIALS)
+    results.check_count(workers, "--workers", 1, MAX_WORKERS)
+    results.check_count(video, "--video", 0, trials)
+    with results.run_lock(out):
+        return _run_locked(spec, trials, out, workers, resume, progress, video)
+
+
+def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, resume: bool, progress: bool,
+                video: int) -> dict:
     video_dir = out / "videos" if video > 0 else None
     done = prepare_run_dir(out, spec, resume)
     warn_overlap(spec.proposer, make_proposer(spec.proposer, **spec.proposer_args),
@@ -206,8 +232,7 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
 
 
 def write_summary(out: Path, spec: TrialSpec, trials: int) -> dict:
-    rows = sorted((r for r in results.read_rows(out / "attempts.jsonl") if r["trial"] < trials),
-                  key=lambda r: r["trial"])
+    rows = [r for r in results.unique_trials(results.read_rows(out / "attempts.jsonl")) if r["trial"] < trials]
     summary = summarize(rows)
     summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed,
                    **describe(make_proposer(spec.proposer, **spec.proposer_args)))

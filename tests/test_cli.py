@@ -56,3 +56,17 @@ def test_resume_with_another_config_is_refused_and_keeps_results(tmp_path, capsy
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "another config" in err[0]
     assert (out / "attempts.jsonl").read_bytes() == before
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["trials", "--seed", "-1"], "--seed must be 0-4294967295"),
+    (["datagen", "--seed", "-1", "--frames", "2", "--workers", "2", "--out", "OUT"], "--seed must be 0-4294967295"),
+    (["datagen", "--frames", "1000000000000", "--out", "OUT"], "--frames must be 1-1,000,000"),
+    (["calibrate", "--views", "100000"], "--views must be 6-200"),
+])
+def test_bounds_and_seeds_refused_before_any_work(argv, needle, tmp_path, capsys):
+    argv = [str(tmp_path / "out") if a == "OUT" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+    assert not (tmp_path / "out").exists()  # nothing claimed

@@ -74,3 +74,36 @@ def test_rows_hold_every_draw_and_report_breaks_a_run_down_by_light(tmp_path, ca
     assert main(["report", str(tmp_path / "run"), "--by", "light"]) == 0
     table = capsys.readouterr().out.splitlines()
     assert [line.split(" | ")[2] for line in table[2:]] == ["1", "0.4"]  # one row per drawn level, brightest first
+
+
+def test_a_second_run_on_the_same_folder_is_refused_and_rows_count_once(tmp_path):
+    from experiments import results
+
+    spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="oracle")
+    out = tmp_path / "run"
+    with results.run_lock(out), pytest.raises(ValueError, match=r"in use by another binpick run \(pid \d+\)"):
+        run_trials(spec, 1, out, progress=False)
+    summary = run_trials(spec, 2, out, progress=False)  # the lock is released: the folder is free again
+    rows = (out / "attempts.jsonl").read_text()
+    (out / "attempts.jsonl").write_text(rows + rows)  # the same trials appended twice
+    assert run_trials(spec, 2, out, resume=True, progress=False)["trials"] == summary["trials"] == 2
+
+
+@pytest.mark.parametrize("kwargs, needle", [({"trials": 10**12}, "--trials must be 1-1,000,000"),
+                                            ({"trials": 2, "workers": 1000}, "--workers must be 1-64"),
+                                            ({"trials": 2, "video": 5}, "--video must be 0-2")])
+def test_counts_are_bounded_before_any_work(tmp_path, kwargs, needle):
+    spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2), proposer="oracle")
+    with pytest.raises(ValueError, match=needle):
+        run_trials(spec, out=tmp_path / "run", progress=False, **kwargs)
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_worker_that_cannot_start_fails_the_run_with_its_reason(tmp_path):
+    """A proposer whose weights file is missing fails in every worker: the run ends with that error, once,
+    instead of the pool starting workers forever."""
+    spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="oracle")
+    object.__setattr__(spec, "proposer", "yolov8-n")
+    object.__setattr__(spec, "proposer_args", {"weights": str(tmp_path / "missing.pt")})
+    with pytest.raises(Exception, match="missing.pt"):
+        run_trials(spec, 2, tmp_path / "run", workers=2, progress=False)
