@@ -52,7 +52,7 @@ def _before(path: Path | None) -> dict[tuple[str, str], str]:
 def scenes(runs: list[dict], before: Path | None = None) -> str:
     old = _before(before)
     head = ["scene", "sensor", "success (95% CI)", "failures", "s/trial (2 workers)"]
-    head += ["before (ideal depth, earlier judge)"] if old else []
+    head += ["before (earlier judge; exact depth but on household-v0)"] if old else []
     rows = []
     for s in runs:
         failures = ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items(), key=lambda kv: -kv[1])) or "none"
