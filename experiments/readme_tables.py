@@ -11,6 +11,8 @@ rows under docs/results/ and compares.  Tables:
 - pairs: per scene, every two proposers on the same trial seeds: difference of success with Newcombe's
   paired interval, McNemar's exact p and the verdict (experiments.paired).
 - light: success by the light level each trial drew (`--by light`).
+- runs: one row per run: proposer, scene, success, failures, mean centre error.
+- bits: S3 Table 4 on bits-v0 runs: detection, skipping and placement apart.
 - detection: eval folders: model x test split, mAP50 / mAP50-95 / AP_small, and the counts at the
   proposer's own threshold (precision / recall).
 """
@@ -24,10 +26,10 @@ from pathlib import Path
 
 from experiments.metrics import wilson_interval
 from experiments.paired import paired_comparison
-from experiments.report import _name, trial_run
+from experiments.report import _name, sorting_rows, trial_run
 from experiments.results import run_rows
 
-TABLES = ("scenes", "proposers", "pairs", "light", "detection")
+TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection")
 
 
 def _md(head: list[str], rows: list[list]) -> str:
@@ -55,11 +57,21 @@ def scenes(runs: list[dict], before: Path | None = None) -> str:
     head += ["before (earlier judge; exact depth but on household-v0)"] if old else []
     rows = []
     for s in runs:
-        failures = ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items(), key=lambda kv: -kv[1])) or "none"
-        row = [f"`{s['setting']}`", s["sensor"], _rate(s["successes"], s["trials"]), failures,
+        row = [f"`{s['setting']}`", s["sensor"], _rate(s["successes"], s["trials"]), _failures(s),
                f"{s['seconds_per_trial']:.1f}"]
         rows.append(row + ([old.get((s["proposer"], s["setting"]), "-")] if old else []))
     return _md(head, rows)
+
+
+def run_list(runs: list[dict]) -> str:
+    head = ["proposer", "scene", "sensor", "success (95% CI)", "failures", "centre error px (mean)"]
+    rows = [[_name(s), f"`{s['setting']}`", s["sensor"], _rate(s["successes"], s["trials"]), _failures(s),
+             f"{s['center_error_px']['mean']:.2f}" if s["center_error_px"]["mean"] is not None else "-"] for s in runs]
+    return _md(head, rows)
+
+
+def _failures(s: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items(), key=lambda kv: -kv[1])) or "none"
 
 
 def proposers(runs: list[dict]) -> str:
@@ -137,4 +149,6 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
         return scenes(runs, before)
     if table == "light":
         return by_draw(runs, "light")
-    return {"proposers": proposers, "pairs": pairs}[table](runs)
+    if table == "bits":
+        return _md(*sorting_rows(runs))
+    return {"runs": run_list, "proposers": proposers, "pairs": pairs}[table](runs)

@@ -188,9 +188,10 @@ def _attempts(run: dict) -> list[dict]:
     return run_rows(Path(run["dir"]))
 
 
-def _sorting(trials: list[dict], out: Path) -> list[str]:
-    """S3 Table 4 on bits-v0: detection (the class of the bit), skipping (of the six skip types)
-    and placement (of the six pick types) success, from each run's attempts."""
+def sorting_rows(trials: list[dict]) -> tuple[list[str], list[list]]:
+    """S3 Table 4 on bits-v0: detection (the class of the bit), skipping (of the six skip types: a success only
+    where the proposer saw the bit and called it a skip type) and placement (of the six pick types) success,
+    from each run's attempts."""
     from sim.classes import BIT_PICK
 
     head = ["proposer", "scene", "trials", "detection %", "skipping % (n)", "placement % (n)", "overall %"]
@@ -210,6 +211,11 @@ def _sorting(trials: list[dict], out: Path) -> list[str]:
 
         rows.append([_name(s), s["setting"], len(rows_), pct(detected), f"{pct(skip_ok)} ({len(skip_ok)})",
                      f"{pct(place_ok)} ({len(place_ok)})", pct([a["success"] for a in rows_])])
+    return head, rows
+
+
+def _sorting(trials: list[dict], out: Path) -> list[str]:
+    head, rows = sorting_rows(trials)
     return _table("Screwdriver bits: detection, skipping and placement (S3 Table 4)", head, rows, out, "bits.csv")
 
 

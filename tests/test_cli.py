@@ -34,7 +34,7 @@ from experiments.cli import main
         (["trials", "--set", "sensor.model=kinect"], "valid: ideal, structured-light, active-stereo, custom"),
         (["trials", "--proposer", "classical", "--proposer-set", "privileged=true"], "only the oracle"),
         (["report", "no-such-run", "--table", "scenes"], "not a run folder"),
-        (["report", "docs/results", "--table", "nope"], "valid: scenes, proposers, pairs, light, detection"),
+        (["report", "docs/results", "--table", "nope"], "valid: scenes, runs, proposers, pairs, light, bits"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
