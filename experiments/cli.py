@@ -339,6 +339,10 @@ def _cmd_gallery(args) -> int:
     from sim.config import scene_config
 
     ids = [s for s in args.scenes.split(",") if s]
+    if not ids:
+        raise ValueError("--scenes names no scene; give comma-separated scene ids or leave it out for all")
+    if args.out.suffix.lower() != ".png":
+        raise ValueError(f"--out must be a .png file, got {args.out}")
     for scene_id in ids:
         scene_config(scene_id)  # unknown ids: one clear line
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from experiments import dataset
-from experiments.results import check_count, check_seed, claim_run_folder, run_lock, write_json_atomic
+from experiments.results import check_count, check_seed, claimed, run_lock, write_json_atomic
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.labels import ground_truth
@@ -182,19 +182,15 @@ def _write(sequence: int) -> int:
     return _writer.write(sequence)
 
 
-def _prepare(root: Path, spec: DatagenSpec, resume: bool) -> None:
-    claim_run_folder(root, spec.to_dict(), resume, "dataset")
-    dataset.make_dirs(root, spec.float_depth)
-
-
 def generate(spec: DatagenSpec, root: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
     """Write the dataset; returns counts and throughput (frames per second of this run)."""
-    with run_lock(root):
-        return _generate(spec, root, workers, resume, progress)
+    with run_lock(root), claimed(root, spec.to_dict(), resume, "dataset",
+                                 lambda: any((root / "frames").glob("*.json"))):
+        dataset.make_dirs(root, spec.float_depth)
+        return _generate(spec, root, workers, progress)
 
 
-def _generate(spec: DatagenSpec, root: Path, workers: int, resume: bool, progress: bool) -> dict:
-    _prepare(root, spec, resume)
+def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool) -> dict:
     todo = [s for s in range(spec.sequences)
             if not all((root / "frames" / f"{dataset.frame_id(s, k)}.json").exists() for k in range(spec.frames_in(s)))]
     bar = None

@@ -74,6 +74,24 @@ def read_rows(path: Path) -> list[dict]:
     return [json.loads(line) for line in data[:end].decode("utf-8").splitlines() if line.strip()]
 
 
+@contextlib.contextmanager
+def claimed(out: Path, config: dict, resume: bool, what: str, wrote=lambda: False):
+    """claim_run_folder for the duration of a run: where this run made the claim and fails before writing
+    a row (a worker that cannot start, a pose the robot cannot reach), the claim is withdrawn, so that the
+    corrected command is not refused as "another config".  wrote(): whether the run has written any result."""
+    fresh = not (out / "config.json").exists()
+    claim_run_folder(out, config, resume, what)
+    try:
+        yield
+    except BaseException:
+        if fresh and not wrote():
+            (out / "config.json").unlink(missing_ok=True)
+            for sub in sorted(out.rglob("*"), key=lambda p: -len(p.parts)):  # the empty folders the run made
+                if sub.is_dir() and not any(sub.iterdir()):
+                    sub.rmdir()
+        raise
+
+
 def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
     """Create `out` for a run of `config`, or check it holds that very run (then `resume` is
     required), and write config.json.  A folder with other files and no config is refused."""

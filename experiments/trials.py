@@ -178,10 +178,6 @@ def _run_in_worker(index: int) -> dict:
     return _worker.run(index, _video_path(_video_dir, _video_count, index))
 
 
-def prepare_run_dir(out: Path, spec: TrialSpec, resume: bool) -> set[int]:
-    """Create or check the run folder; returns the trial indices already done."""
-    results.claim_run_folder(out, spec.to_dict(), resume, "trial run")
-    return {r["trial"] for r in results.read_rows(out / "attempts.jsonl")}
 
 
 def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume: bool = False,
@@ -191,14 +187,15 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
     results.check_count(trials, "--trials", 1, MAX_TRIALS)
     results.check_count(workers, "--workers", 1, MAX_WORKERS)
     results.check_count(video, "--video", 0, trials)
-    with results.run_lock(out):
-        return _run_locked(spec, trials, out, workers, resume, progress, video)
+    rows = out / "attempts.jsonl"
+    with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
+                                                lambda: rows.exists() and rows.stat().st_size > 0):
+        return _run_locked(spec, trials, out, workers, progress, video)
 
 
-def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, resume: bool, progress: bool,
-                video: int) -> dict:
+def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int) -> dict:
     video_dir = out / "videos" if video > 0 else None
-    done = prepare_run_dir(out, spec, resume)
+    done = {r["trial"] for r in results.read_rows(out / "attempts.jsonl")}
     warn_overlap(spec.proposer, make_proposer(spec.proposer, **spec.proposer_args),
                  {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]

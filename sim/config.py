@@ -183,6 +183,9 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
             raise ValueError(f"unknown workcell {self.workcell!r}; valid: {', '.join(WORKCELL_NAMES)}")
         if self.robot not in ROBOTS:
             raise ValueError(f"unknown robot {self.robot!r}; valid: {', '.join(ROBOTS)}")
+        if self.workcell == "drum" and self.robot != "ur5e":
+            raise ValueError(f"the drum cell's soft bags need robot=ur5e (the {self.robot}'s joint defaults would damp "
+                             "the bags' flex nodes, which MuJoCo refuses)")
         if not 1 <= self.parts <= 40:
             raise ValueError(f"parts must be between 1 and 40, got {self.parts}")
         if not self.part_types:
@@ -216,8 +219,8 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
             raise ValueError(f"timestep must be 0.2-5 ms, got {self.timestep} s")
         if not 0.1 <= self.settle_s <= 10.0:
             raise ValueError(f"settle_s must be 0.1-10 s, got {self.settle_s}")
-        if not all(0.1 <= s <= 0.5 for s in self.tray_size):
-            raise ValueError(f"tray_size must be 0.1-0.5 m per side, got {self.tray_size}")
+        if len(self.tray_size) != 2 or not all(0.1 <= s <= 0.5 for s in self.tray_size):
+            raise ValueError(f"tray_size must be two sides of 0.1-0.5 m (x,y), got {self.tray_size}")
 
     def replace(self, **changes) -> SceneConfig:
         """A copy with some fields changed (validated again)."""

@@ -56,6 +56,8 @@ def _check(name: str) -> None:
 def _jaco_spec() -> mujoco.MjSpec:
     """dm_control's Kinova Jaco arm with our gripper at its wrist, joints and actuators named as the UR5e's."""
     spec = mujoco.MjSpec.from_file(str(JACO_XML))
+    # Absolute mesh folder: a scene with soft bags is compiled again from its XML text, away from this file.
+    spec.meshdir = str(JACO_XML.parent / spec.meshdir)
     ur = mujoco.MjSpec.from_file(str(ROBOT_XML))
     spec.body("b_base").name = ROBOT_ROOT_BODY
     for exclude in spec.excludes:

@@ -414,7 +414,9 @@ class Scene:
 
             res = ArmIK(robot=self.config.robot).solve(tool_down_pose(position, 0.0), home)
             if not res.converged:
-                raise RuntimeError(f"no IK solution for the start pose at {position.tolist()} m")
+                raise ValueError(f"robot {self.config.robot} cannot reach the start pose of the {self.config.workcell} "
+                                 f"cell ({np.round(position, 3).tolist()} m; camera_mount={self.config.camera_mount})"
+                                 "; use another robot or camera_mount")
             _START_POSES[key] = res.q
         return _START_POSES[key].copy()
 

@@ -70,3 +70,27 @@ def test_bounds_and_seeds_refused_before_any_work(argv, needle, tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err
     assert not (tmp_path / "out").exists()  # nothing claimed
+
+
+def test_a_run_refused_at_its_start_leaves_no_claim(tmp_path, capsys):
+    """The Jaco cannot reach household-v0's observation pose: refused in one line, and the corrected command
+    then runs in the same folder (not refused as another config)."""
+    out = str(tmp_path / "run")
+    assert main(["trials", "--scene", "household-v0", "--set", "robot=jaco", "--trials", "1", "--out", out,
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot reach the start pose" in err[0]
+    assert main(["trials", "--scene", "household-v0", "--set", "parts=2", "--trials", "1", "--out", out,
+                 "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["trials", "--set", "tray_size=0.2"], "tray_size must be two sides"),
+    (["trials", "--scene", "bags-v0", "--set", "robot=jaco"], "need robot=ur5e"),
+    (["gallery", "--scenes", ","], "--scenes names no scene"),
+    (["gallery", "--out", "docs"], "--out must be a .png file"),
+])
+def test_former_tracebacks_are_one_line(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err and "Traceback" not in err
