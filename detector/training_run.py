@@ -20,7 +20,12 @@ def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn
         return None
     if not resume:
         raise ValueError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
-    ck = torch.load(last, map_location="cpu", weights_only=True)
+    try:
+        ck = torch.load(last, map_location="cpu", weights_only=True)
+        ck["train_config"], ck["model"], ck["optimizer"]  # noqa: B018  (the keys a checkpoint has)
+    except Exception as e:  # a torn or foreign file: unpickling, zip or key errors alike
+        raise ValueError(f"{last} is not a readable binpick checkpoint ({type(e).__name__}); delete it to train "
+                         "from the start") from None
     if ck["train_config"] != train_config:
         raise ValueError(f"{out} holds a run with another training config; use a new --out")
     model.load_state_dict(ck["model"])

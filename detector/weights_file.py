@@ -50,6 +50,9 @@ def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
         raise ValueError(f"{path} is not a binpick detector weights file (formats {', '.join(builders)})")
     if blob["format"] != kind:
         raise ValueError(f"{path} holds a {blob['format']} network, not a {kind} one")
+    missing = [k for k in ("config", "state_dict") if k not in blob]
+    if missing:
+        raise ValueError(f"{path} has no {' and no '.join(missing)}: not a complete weights file")
     try:
         model = builders[kind](blob["config"])
         model.load_state_dict(blob["state_dict"])

@@ -146,14 +146,21 @@ def training_record(frames: list[tuple[Path, str]]) -> list[dict]:
              "scenes": {k: sorted(v) for k, v in scenes.items()}} for name, scenes in out.items()]
 
 
+FRAME_KEYS = ("id", "sequence", "width", "height", "K", "T_world_camera", "time", "labels")
+
+
 def read_record(root: Path, fid: str) -> dict:
     path = root / "frames" / f"{fid}.json"
     try:
-        return json.loads(path.read_text())
+        rec = json.loads(path.read_text())
     except FileNotFoundError:
         raise DatasetError(f"frame {fid} is listed but {path} is missing") from None
     except json.JSONDecodeError as e:
         raise DatasetError(f"{path} is corrupt: {e.msg}") from None
+    missing = [k for k in FRAME_KEYS if k not in rec] if isinstance(rec, dict) else list(FRAME_KEYS)
+    if missing:
+        raise DatasetError(f"{path} is not a frame record (no {', '.join(missing)}); rerun datagen with --resume")
+    return rec
 
 
 def load_frame(root: Path, fid: str) -> Frame:

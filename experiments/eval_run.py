@@ -40,7 +40,14 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     coco_path = root / "coco" / f"{split}.json"
     if not coco_path.is_file():
         raise dataset.DatasetError(f"{coco_path} is missing; rerun datagen with --resume")
-    gt = json.loads(coco_path.read_text())
+    try:
+        gt = json.loads(coco_path.read_text())
+    except json.JSONDecodeError as e:
+        raise dataset.DatasetError(f"{coco_path} is corrupt ({e.msg}); rerun datagen with --resume") from None
+    if not isinstance(gt, dict) or not all(isinstance(gt.get(k), list) for k in ("images", "annotations",
+                                                                                 "categories")):
+        raise dataset.DatasetError(f"{coco_path} is not a COCO file (it needs images, annotations and categories); "
+                                   "rerun datagen with --resume")
     image_of = {im["frame"]: im["id"] for im in gt["images"]}
     if set(image_of) != set(ids):
         raise dataset.DatasetError(f"{coco_path} does not match splits.json (labels and images disagree)")

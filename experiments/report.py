@@ -51,7 +51,14 @@ NAMING = ("scene", "proposer", "seed", "proposer_label", "proposer_backend", "pr
 def trial_run(d: Path) -> dict:
     """A trial run folder's summary, computed again from its rows (attempts.jsonl or .jsonl.gz) where it has
     them; the naming (proposer label, backend, recipe) comes from its summary.json."""
-    summary = json.loads((d / "summary.json").read_text())
+    try:
+        summary = json.loads((d / "summary.json").read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{d / 'summary.json'} is corrupt ({e.msg}); rerun the trials with --resume") from None
+    missing = [k for k in ("scene", "proposer") if k not in summary] if isinstance(summary, dict) else ["scene"]
+    if missing:
+        raise ValueError(f"{d / 'summary.json'} is not a trial summary (no {', '.join(missing)}); rerun the trials "
+                         "with --resume")
     rows = run_rows(d)
     if rows:
         summary = summarize(sorted(rows, key=lambda r: r["trial"])) | {k: summary[k] for k in NAMING if k in summary}

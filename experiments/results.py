@@ -54,6 +54,16 @@ def append_row(path: Path, row: dict) -> None:
         os.fsync(f.fileno())
 
 
+def trial_rows(path: Path) -> list[dict]:
+    """The rows of a trial run, each checked to be one (an int "trial" and an "outcome")."""
+    rows = read_rows(path)
+    for k, r in enumerate(rows, start=1):
+        if not (isinstance(r, dict) and isinstance(r.get("trial"), int) and "outcome" in r):
+            raise ValueError(f"{path} line {k} is not a trial row (it lacks 'trial' or 'outcome'); move the "
+                             "damaged file away or use a new --out folder")
+    return rows
+
+
 def unique_trials(rows: list[dict]) -> list[dict]:
     """The first row of every trial index, sorted by it (a row written twice counts once)."""
     seen: dict[int, dict] = {}
@@ -71,7 +81,15 @@ def read_rows(path: Path) -> list[dict]:
     if end < len(data):
         with open(path, "r+b") as f:
             f.truncate(end)
-    return [json.loads(line) for line in data[:end].decode("utf-8").splitlines() if line.strip()]
+    out = []
+    for k, line in enumerate(data[:end].decode("utf-8", errors="replace").splitlines(), start=1):
+        if line.strip():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path} line {k} is not JSON ({e.msg}); move the damaged file away or use a new "
+                                 "--out folder") from None
+    return out
 
 
 @contextlib.contextmanager
@@ -133,7 +151,7 @@ def run_rows(run_dir: Path) -> list[dict]:
     if packed.is_file():
         return [json.loads(line) for line in gzip.decompress(packed.read_bytes()).decode("utf-8").splitlines()
                 if line.strip()]
-    return read_rows(run_dir / "attempts.jsonl")
+    return trial_rows(run_dir / "attempts.jsonl")
 
 
 def ship_run(run_dir: Path, dest: Path) -> Path:

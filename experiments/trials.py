@@ -195,7 +195,7 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
 
 def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int) -> dict:
     video_dir = out / "videos" if video > 0 else None
-    done = {r["trial"] for r in results.read_rows(out / "attempts.jsonl")}
+    done = {r["trial"] for r in results.trial_rows(out / "attempts.jsonl")}
     warn_overlap(spec.proposer, make_proposer(spec.proposer, **spec.proposer_args),
                  {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]
@@ -229,7 +229,7 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
 
 
 def write_summary(out: Path, spec: TrialSpec, trials: int) -> dict:
-    rows = [r for r in results.unique_trials(results.read_rows(out / "attempts.jsonl")) if r["trial"] < trials]
+    rows = [r for r in results.unique_trials(results.trial_rows(out / "attempts.jsonl")) if r["trial"] < trials]
     summary = summarize(rows)
     summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed,
                    **describe(make_proposer(spec.proposer, **spec.proposer_args)))

@@ -58,6 +58,8 @@ class TrainConfig:
         self.model_config(num_classes=1)
         if self.epochs < 1 or self.batch < 1 or self.crop < 64 or self.crop % 32:
             raise ValueError("epochs and batch must be >= 1 and crop a multiple of 32 (>= 64)")
+        if self.iters is not None and self.iters < 1:
+            raise ValueError(f"--iters must be >= 1 batches per epoch (or left out: one pass), got {self.iters}")
         if not 0 <= 2 * self.pairs <= self.batch:
             raise ValueError(f"pairs must be 0 .. batch / 2, got {self.pairs}")
 
