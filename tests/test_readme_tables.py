@@ -27,7 +27,8 @@ def test_the_readme_has_report_made_tables():
 def test_readme_table_equals_what_the_report_makes_from_the_shipped_rows(command, table, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     args = shlex.split(command)[1:]
-    dirs = [a for a in args if a.startswith("docs/results/")]
-    assert dirs and all((ROOT / d).is_dir() for d in dirs), f"{command}: the rows it reads are not shipped"
+    dirs = [ROOT / a for a in args if a.startswith("docs/results/") and (ROOT / a).is_dir()]
+    shipped = [d for d in dirs if (d / "attempts.jsonl.gz").is_file() or (d / "metrics.json").is_file()]
+    assert dirs and shipped == dirs, f"{command}: the rows it reads are not shipped"
     assert main(args) == 0
     assert capsys.readouterr().out == table
