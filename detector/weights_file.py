@@ -31,8 +31,10 @@ def save_weights(model: nn.Module, path: Path, extra: dict | None = None) -> Non
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().half() if v.is_floating_point() else v.detach().clone()
              for k, v in model.state_dict().items()}
+    tmp = path.with_name(path.name + ".tmp")  # whole or not at all
     torch.save({"format": model.WEIGHTS_FORMAT, "config": model.cfg.to_dict(), "state_dict": state,
-                "extra": extra or {}}, path)
+                "extra": extra or {}}, tmp)
+    tmp.replace(path)
 
 
 def load_weights(path: Path, kind: str = YOLO) -> nn.Module:

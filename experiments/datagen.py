@@ -224,13 +224,13 @@ def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool) -> di
     splits = {name: [] for name in dataset.SPLITS}
     for s, name in enumerate(spec.sequence_splits()):
         splits[name] += [dataset.frame_id(s, k) for k in range(spec.frames_in(s))]
-    write_json_atomic(root / "splits.json", splits)
     counts = {}
     for name, ids in splits.items():
         coco = dataset.export_coco(root, name, ids)
         dataset.export_cornell(root, name, coco)
         counts[name] = {"frames": len(ids), "annotations": len(coco["annotations"])}
     dataset.export_yolo(root, splits)
+    write_json_atomic(root / "splits.json", splits)  # last: splits.json marks the dataset complete
     return {"frames": spec.frames, "written": written, "seconds": seconds,
             "frames_per_s": written / seconds if written else None, "splits": counts,
             "part_types": spec.split_part_types()}

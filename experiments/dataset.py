@@ -25,6 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from experiments.results import write_bytes_atomic, write_json_atomic, write_text_atomic
 from sim.camera import Frame
 from sim.catalog import CLASS_NAMES
 from sim.labels import PartLabel
@@ -226,7 +227,7 @@ def export_coco(root: Path, split: str, ids: list[str]) -> dict:
     coco = {"info": {"description": f"binpick {split}", "version": "1"}, "images": images,
             "annotations": annotations, "categories": coco_categories()}
     (root / "coco").mkdir(exist_ok=True)
-    (root / "coco" / f"{split}.json").write_text(json.dumps(coco))
+    write_json_atomic(root / "coco" / f"{split}.json", coco, indent=None)
     return coco
 
 
@@ -245,16 +246,16 @@ def export_yolo(root: Path, splits: dict[str, list[str]]) -> None:
                     x0, y0, x1, y1 = lab["box"]
                     lines.append(f"{lab['class_id']} {(x0 + x1) / 2 / W:.6f} {(y0 + y1) / 2 / H:.6f} "
                                  f"{(x1 - x0) / W:.6f} {(y1 - y0) / H:.6f}")
-            (yolo / "labels" / split / f"{fid}.txt").write_text("\n".join(lines) + ("\n" if lines else ""))
+            write_text_atomic(yolo / "labels" / split / f"{fid}.txt", "\n".join(lines) + ("\n" if lines else ""))
             dst = yolo / "images" / split / f"{fid}.png"
             if not dst.exists():
                 try:
                     os.link(root / "rgb" / f"{fid}.png", dst)
                 except OSError:
-                    dst.write_bytes((root / "rgb" / f"{fid}.png").read_bytes())
+                    write_bytes_atomic(dst, (root / "rgb" / f"{fid}.png").read_bytes())
     names = "\n".join(f"  {i}: {n}" for i, n in enumerate(CLASS_NAMES))
     entries = "\n".join(f"{s}: images/{s}" for s in splits)
-    (yolo / "data.yaml").write_text(f"path: {yolo.resolve()}\n{entries}\nnames:\n{names}\n")
+    write_text_atomic(yolo / "data.yaml", f"path: {yolo.resolve()}\n{entries}\nnames:\n{names}\n")
 
 
 def export_cornell(root: Path, split: str, coco: dict) -> None:
@@ -267,7 +268,7 @@ def export_cornell(root: Path, split: str, coco: dict) -> None:
         rects[a["image_id"]].extend(a.get("grasp_rects", ()))  # ignore regions have none
     for im in coco["images"]:
         lines = [f"{x:.2f} {y:.2f}" for rect in rects[im["id"]] for x, y in rect]
-        (out / f"{im['frame']}cpos.txt").write_text("\n".join(lines) + ("\n" if lines else ""))
+        write_text_atomic(out / f"{im['frame']}cpos.txt", "\n".join(lines) + ("\n" if lines else ""))
 
 
 def read_cornell(path: Path) -> list[np.ndarray]:

@@ -11,6 +11,7 @@ beside the full model of the same recipe.
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
@@ -303,7 +304,8 @@ def _latency(e: dict) -> float:
 
 
 def _csv(path: Path, head: list[str], rows: list[list]) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(head)
-        w.writerows(rows)
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(head)
+    w.writerows(rows)
+    write_text_atomic(path, buf.getvalue())

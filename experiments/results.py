@@ -132,17 +132,29 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
     write_json_atomic(path, current)
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON to a temporary file and rename it over `path`."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """`path` appears whole or not at all: written to a temporary file beside it, fsync'ed, renamed over it.
+    A failed write (a full disk) removes the temporary file and names the path."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OSError(e.errno, f"could not write {path}: {e.strerror}") from None
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path: Path, obj, indent: int | None = 2) -> None:
+    """JSON (keys sorted) to `path`, atomically."""
+    write_text_atomic(path, json.dumps(obj, indent=indent, sort_keys=indent is not None) + "\n")
 
 
 def run_rows(run_dir: Path) -> list[dict]:
@@ -166,7 +178,5 @@ def ship_run(run_dir: Path, dest: Path) -> Path:
     if rows:
         rows = sorted(rows, key=lambda r: r["trial"])
         data = "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows).encode("utf-8")
-        tmp = out / "attempts.jsonl.gz.tmp"
-        tmp.write_bytes(gzip.compress(data, compresslevel=9, mtime=0))
-        os.replace(tmp, out / "attempts.jsonl.gz")
+        write_bytes_atomic(out / "attempts.jsonl.gz", gzip.compress(data, compresslevel=9, mtime=0))
     return out

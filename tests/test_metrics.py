@@ -65,3 +65,17 @@ def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
     assert wide["verdict"] == "A better" and wide["mcnemar_p"] < 0.05
     with pytest.raises(ValueError, match="share no trial"):
         paired_comparison(a, [{"trial": 0, "seed": 1, "success": True}])
+
+
+def test_atomic_writes_leave_the_old_file_or_the_new_one_and_name_the_path(tmp_path):
+    from experiments.results import write_text_atomic
+
+    target = tmp_path / "summary.md"
+    write_text_atomic(target, "old\n")
+    (tmp_path / "summary.md.tmp").mkdir()  # the temporary name is taken: the write cannot happen
+    with pytest.raises(OSError, match="could not write .*summary.md"):
+        write_text_atomic(target, "new\n")
+    assert target.read_text() == "old\n"
+    (tmp_path / "summary.md.tmp").rmdir()
+    write_text_atomic(target, "new\n")
+    assert target.read_text() == "new\n" and not (tmp_path / "summary.md.tmp").exists()
