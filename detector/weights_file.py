@@ -52,6 +52,11 @@ def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
         raise ValueError(f"{path} is not a binpick detector weights file (formats {', '.join(builders)})")
     if blob["format"] != kind:
         raise ValueError(f"{path} holds a {blob['format']} network, not a {kind} one")
+    bad = [k for k, v in blob.get("state_dict", {}).items() if torch.is_tensor(v) and v.is_floating_point()
+           and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise ValueError(f"{path} holds non-finite weights ({len(bad)} tensors, e.g. {bad[0]}): a diverged training; "
+                         "use an earlier checkpoint")
     missing = [k for k in ("config", "state_dict") if k not in blob]
     if missing:
         raise ValueError(f"{path} has no {' and no '.join(missing)}: not a complete weights file")

@@ -296,6 +296,8 @@ def _apply(obj, overrides: dict[str, str], prefix: str):
         current = getattr(obj, head)
         if isinstance(current, SensorConfig) and not dot:
             changes[head] = sensor_preset(text)
+        elif dot and not dataclasses.is_dataclass(current):
+            raise ValueError(f"scene option {prefix}{head} has no fields: set {prefix}{head}=VALUE")
         elif dataclasses.is_dataclass(current):
             if not dot:
                 raise ValueError(f"scene option {prefix}{head} has fields: set {prefix}{head}.NAME=VALUE")

@@ -65,6 +65,14 @@ def _weights_without_config(d, tmp_path):
     return ["trials", "--proposer", "yolov8-n", "--proposer-set", f"weights={tmp_path / 'w.pt'}"]
 
 
+def _weights_nan(d, tmp_path):
+    blob = torch.load("detector/weights/yolov8-n.pt", weights_only=True)
+    key = next(k for k, v in blob["state_dict"].items() if v.is_floating_point())
+    blob["state_dict"][key] = torch.full_like(blob["state_dict"][key], float("nan"))
+    torch.save(blob, tmp_path / "nan.pt")
+    return ["trials", "--proposer", "yolov8-n", "--proposer-set", f"weights={tmp_path / 'nan.pt'}"]
+
+
 def _checkpoint_corrupt(d, tmp_path):
     out = tmp_path / "t"
     args = ["train", "--model", "yolov8-n", "--data", str(d), "--out", str(out), "--epochs", "1", "--iters", "1",
@@ -78,6 +86,7 @@ CASES = {"coco {}": (_coco_empty, "is not a COCO file"), "frame without labels":
          "truncated frame": (_frame_truncated, "is corrupt"), "row without trial": (_row_without_trial, "line 2"),
          "summary {}": (_summary_empty, "is not a trial summary"),
          "weights without config": (_weights_without_config, "w.pt"),
+         "weights of NaN": (_weights_nan, "non-finite weights"),
          "corrupt checkpoint": (_checkpoint_corrupt, "last.pt is not a readable binpick checkpoint")}
 
 

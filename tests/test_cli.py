@@ -88,6 +88,7 @@ def test_a_run_refused_at_its_start_leaves_no_claim(tmp_path, capsys):
     (["trials", "--set", "tray_size=0.2"], "tray_size must be two sides"),
     (["trials", "--scene", "bags-v0", "--set", "robot=jaco"], "need robot=ur5e"),
     (["gallery", "--scenes", ","], "--scenes names no scene"),
+    (["trials", "--set", "light.x=0.5"], "light has no fields"),
     (["gallery", "--out", "docs"], "--out must be a .png file"),
 ])
 def test_former_tracebacks_are_one_line(argv, needle, capsys):
