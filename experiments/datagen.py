@@ -14,6 +14,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -119,9 +120,14 @@ MAX_FRAMES = 1_000_000  # --frames
 SPLIT_STREAMS = {"train": 1, "val": 2, "test": 3}  # four-word entropy: unlike trials' [seed, index]
 
 
-def split_scene_seed(seed: int, split: str, index: int) -> int:
-    """Scene seed of the `index`-th sequence of `split` of a dataset made with `seed`."""
-    return int(np.random.SeedSequence([seed, 0x5EED, SPLIT_STREAMS[split], index]).generate_state(1)[0])
+REDRAWS = 3  # a scene that blows up while settling is drawn again from its stream this many times
+
+
+def split_scene_seed(seed: int, split: str, index: int, redraw: int = 0) -> int:
+    """Scene seed of the `index`-th sequence of `split` of a dataset made with `seed` (`redraw`: the how-many-th
+    new draw after blow-ups, still of that split's stream)."""
+    entropy = [seed, 0x5EED, SPLIT_STREAMS[split], index] + ([redraw] if redraw else [])
+    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
 class _SequenceWriter:
@@ -136,12 +142,17 @@ class _SequenceWriter:
         split = self.splits[sequence]
         scene = self.scenes[self.split_types[split]]
         stream = self.spec.seed_stream(sequence)
-        scene_seed = self.spec.scene_seed(sequence)
-        try:
-            scene.reset(scene_seed)
-        except SimulationInvalid as e:  # no frames of a blown-up scene, and no silent gap either
-            raise SimulationInvalid(f"sequence {sequence} (scene seed {scene_seed}): {e}; no frame of it is "
-                                    "written (another --seed or a smaller --set timestep avoids it)") from None
+        for redraw in range(REDRAWS + 1):  # no frame of a blown-up scene, and no silent gap either
+            scene_seed = split_scene_seed(stream["seed"], stream["split"], stream["index"], redraw)
+            try:
+                scene.reset(scene_seed)
+                break
+            except SimulationInvalid as e:
+                if redraw == REDRAWS:
+                    raise SimulationInvalid(f"sequence {sequence}: {e} in {REDRAWS + 1} draws; no frame of it is "
+                                            "written (a smaller --set timestep avoids it)") from None
+                print(f"warning: sequence {sequence} (scene seed {scene_seed}): {e}; drawn again", file=sys.stderr)
+        stream = {**stream, "redraw": redraw}
         m, d = scene.model, scene.data
         n_sub = max(1, int(round(FRAME_DT / m.opt.timestep)))
         for k in range(self.spec.frames_in(sequence)):

@@ -139,6 +139,21 @@ class RandomizationConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class FaultConfig:
+    """Faults for tests, off by default (`--set fault.NAME=VALUE`): they reach the recovery paths.
+
+    settle_blowup: probability, drawn from the scene seed, that settling blows up (a part is given a
+    non-finite velocity before the first step): the trial is SIM_INVALID, datagen draws the scene again.
+    """
+
+    settle_blowup: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.settle_blowup <= 1.0:
+            raise ValueError(f"fault.settle_blowup must be a probability in [0, 1], got {self.settle_blowup}")
+
+
+@dataclass(frozen=True, kw_only=True)
 class SceneConfig:
     """Everything that defines a scene; the seed picks the rest.
 
@@ -153,7 +168,7 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
     height: image size, px.  fovy: vertical field of view, degrees.  camera_height: fixed camera
     above the parts' surface, m.  quality: shadows and 4x multisampling (slower).  timestep:
     physics step, s.  settle_s: longest settling time, s.  tray_size: inner size of the tray (or
-    table area) holding the parts, m.  sensor, randomize: see their classes.
+    table area) holding the parts, m.  sensor, randomize, fault: see their classes.
     """
 
     workcell: str = "tray"
@@ -177,6 +192,7 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
     tray_size: tuple[float, float] = (0.30, 0.22)
     sensor: SensorConfig = field(default_factory=lambda: SENSOR_PRESETS["structured-light"])
     randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
+    fault: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
         if self.workcell not in WORKCELL_NAMES:

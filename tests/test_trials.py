@@ -107,3 +107,12 @@ def test_a_worker_that_cannot_start_fails_the_run_with_its_reason(tmp_path):
     object.__setattr__(spec, "proposer_args", {"weights": str(tmp_path / "missing.pt")})
     with pytest.raises(Exception, match="missing.pt"):
         run_trials(spec, 2, tmp_path / "run", workers=2, progress=False)
+
+
+def test_a_blow_up_while_settling_is_a_sim_invalid_trial(tmp_path):
+    from sim.config import FaultConfig
+
+    cfg = SceneConfig(parts=2, width=160, height=120, fault=FaultConfig(settle_blowup=1.0))
+    summary = run_trials(TrialSpec(scene="bin-v0", scene_config=cfg, proposer="oracle"), 2, tmp_path / "r",
+                         progress=False)
+    assert summary["failures"] == {"SIM_INVALID": 2} and summary["successes"] == 0
