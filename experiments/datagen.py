@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -24,6 +23,7 @@ import numpy as np
 
 from experiments import dataset
 from experiments.results import check_count, check_seed, claimed, run_lock, write_json_atomic
+from experiments.workers import run_parallel
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.labels import ground_truth
@@ -190,6 +190,8 @@ def _init(spec: DatagenSpec, root: Path) -> None:
 def _write(sequence: int) -> int:
     if _writer_error is not None:
         raise _writer_error
+    if sequence == _writer.spec.scene_config.fault.worker_exit:
+        os._exit(3)  # fault injection (tests): this worker dies in the middle of its sequence
     return _writer.write(sequence)
 
 
@@ -223,11 +225,10 @@ def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool) -> di
             finally:
                 writer.close()
         elif todo:
-            with mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(spec, root)) as pool:
-                for n in pool.imap_unordered(_write, todo):
-                    written += n
-                    if bar:
-                        bar.update(n)
+            for n in run_parallel(_write, todo, workers, _init, (spec, root), "sequence"):
+                written += n
+                if bar:
+                    bar.update(n)
     finally:
         if bar:
             bar.close()

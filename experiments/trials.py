@@ -8,7 +8,6 @@ killed run loses at most the trials in flight and `resume` carries on.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from experiments import results
 from experiments.metrics import format_table, summarize
 from experiments.overlap import warn_overlap
 from experiments.video import TrialVideo
+from experiments.workers import run_parallel
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.scene import Scene
@@ -175,6 +175,8 @@ def _start_worker(spec: TrialSpec, video_dir: Path | None, video_count: int) -> 
 def _run_in_worker(index: int) -> dict:
     if _worker_error is not None:
         raise _worker_error
+    if index == _worker.spec.scene_config.fault.worker_exit:
+        os._exit(3)  # fault injection (tests): this worker dies in the middle of its trial
     return _worker.run(index, _video_path(_video_dir, _video_count, index))
 
 
@@ -216,12 +218,10 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
             finally:
                 runner.close()
         elif todo:
-            ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, video_dir, video)) as pool:
-                for row in pool.imap_unordered(_run_in_worker, todo):
-                    results.append_row(rows_path, row)
-                    if bar:
-                        bar.update(1)
+            for row in run_parallel(_run_in_worker, todo, workers, _init_worker, (spec, video_dir, video), "trial"):
+                results.append_row(rows_path, row)
+                if bar:
+                    bar.update(1)
     finally:
         if bar:
             bar.close()

@@ -144,13 +144,18 @@ class FaultConfig:
 
     settle_blowup: probability, drawn from the scene seed, that settling blows up (a part is given a
     non-finite velocity before the first step): the trial is SIM_INVALID, datagen draws the scene again.
+    worker_exit: the trial index (or datagen sequence) at which a worker process dies abruptly (-1: none);
+    only in worker processes (--workers >= 2).
     """
 
     settle_blowup: float = 0.0
+    worker_exit: int = -1
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.settle_blowup <= 1.0:
             raise ValueError(f"fault.settle_blowup must be a probability in [0, 1], got {self.settle_blowup}")
+        if self.worker_exit < -1:
+            raise ValueError(f"fault.worker_exit must be a trial index or -1 (none), got {self.worker_exit}")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -116,3 +116,15 @@ def test_a_blow_up_while_settling_is_a_sim_invalid_trial(tmp_path):
     summary = run_trials(TrialSpec(scene="bin-v0", scene_config=cfg, proposer="oracle"), 2, tmp_path / "r",
                          progress=False)
     assert summary["failures"] == {"SIM_INVALID": 2} and summary["successes"] == 0
+
+
+def test_a_worker_that_dies_ends_the_run_keeping_what_finished(tmp_path):
+    from experiments.workers import WorkerDied
+    from sim.config import FaultConfig
+
+    small = SceneConfig(parts=2, width=160, height=120)
+    spec = TrialSpec(scene="bin-v0", scene_config=small.replace(fault=FaultConfig(worker_exit=2)), proposer="oracle")
+    with pytest.raises(WorkerDied, match="rerun with --resume"):
+        run_trials(spec, 4, tmp_path / "run", workers=2, progress=False)
+    rows = (tmp_path / "run" / "attempts.jsonl").read_text().splitlines()
+    assert all(json.loads(r)["trial"] != 2 for r in rows)  # the dead worker's trial is not recorded
