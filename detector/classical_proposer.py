@@ -16,7 +16,7 @@ import numpy as np
 
 from detector.candidates import GraspCandidate
 from detector.classical.angle import pca_angle
-from detector.classical.support import fit_support_plane, height_map
+from detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
 from detector.footprint import column_tops
 from sim.camera import backproject, horizontal_axis
 from sim.catalog import CLASS_NAMES
@@ -80,8 +80,10 @@ def support_heights(frame: Observation, seed: int = 0) -> np.ndarray:
 
 
 def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> MaskGrasp:
-    """Centre, PCA axis, width profile and shape class of a part's mask; the jaw across the axis
-    (any of FREE_ANGLES for a part with a hole), picked for the most finger clearance."""
+    """Centre, PCA axis, width profile and shape class of a part's mask (holes that are only missing depth
+    filled first); the jaw across the axis (any of FREE_ANGLES for a part with a hole), picked for the most
+    finger clearance."""
+    mask = fill_dropout_holes(mask, frame.depth)
     vv, uu = np.nonzero(mask)
     u, v = float(uu.mean()), float(vv.mean())
     _, hierarchy = cv2.findContours(mask.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)

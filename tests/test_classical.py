@@ -107,3 +107,18 @@ def test_classical_proposer_finds_every_part(settled_scene):
         nearest = min(cands, key=lambda c: np.hypot(c.u - lab.center_uv[0], c.v - lab.center_uv[1]))
         assert np.hypot(nearest.u - lab.center_uv[0], nearest.v - lab.center_uv[1]) < 3.0
         assert nearest.class_id == lab.class_id
+
+
+def test_dropout_holes_are_filled_and_real_holes_kept():
+    from detector.classical.support import fill_dropout_holes
+
+    yy, xx = np.mgrid[0:40, 0:40]
+    r = np.hypot(xx - 20, yy - 20)
+    ring = (r >= 5) & (r <= 12)  # a washer: its hole shows the floor, with depth
+    depth = np.full((40, 40), 0.68, np.float32)
+    np.testing.assert_array_equal(fill_dropout_holes(ring, depth), ring)
+    bar = (np.abs(xx - 20) <= 10) & (np.abs(yy - 20) <= 3)
+    holey = bar.copy()
+    holey[19:21, 14:16] = False  # the sensor lost these pixels: no depth there
+    depth[19:21, 14:16] = 0.0
+    np.testing.assert_array_equal(fill_dropout_holes(holey, depth), bar)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from sim.camera import backproject
@@ -56,3 +57,22 @@ def height_map(frame: Observation, plane: tuple[np.ndarray, float]) -> np.ndarra
     depth = frame.depth.astype(np.float64)
     ok = np.isfinite(depth) & (depth > 0)
     return np.where(ok, depth * slope + (float(n @ t) + d), np.nan)
+
+
+def fill_dropout_holes(mask: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The mask with every hole that is only missing depth filled: a sensor's dropouts (at depth edges, on
+    shiny steel) leave holes in a part's mask that are not the part's own (a washer's hole shows the floor
+    below it, with depth).  mask: (H, W) bool; depth: (H, W) m, 0 or non-finite where missing."""
+    holes = ~mask
+    n, labels = cv2.connectedComponents(holes.astype(np.uint8), connectivity=4)
+    H, W = mask.shape
+    border = set(np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])).tolist())
+    missing = ~(np.isfinite(depth) & (depth > 0))
+    out = mask.copy()
+    for k in range(1, n):
+        if k in border:
+            continue  # the outside of the part, not a hole
+        hole = labels == k
+        if missing[hole].all():
+            out |= hole
+    return out
