@@ -136,7 +136,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rp.add_argument("dirs", type=Path, nargs="+", help="folders of `binpick trials` and `binpick eval` runs")
     rp.add_argument("--out", type=Path, default=None, help="report folder (report.md, CSVs, plots)")
     rp.add_argument("--table", default=None,
-                    help="print one README table instead: scenes, runs, proposers, pairs, light, bits, detection")
+                    help="print one README table: scenes, runs, proposers, pairs, light, bits, detection, threshold")
     rp.add_argument("--by", default=None, choices=["light"], help="print success by a drawn value (= --table light)")
     rp.add_argument("--before", type=Path, default=None, help="--table scenes: closed_loop.csv of an earlier report")
     rp.add_argument("--ship", type=Path, default=None, metavar="DEST",

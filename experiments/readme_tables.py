@@ -15,6 +15,7 @@ rows under docs/results/ and compares.  Tables:
 - bits: S3 Table 4 on bits-v0 runs: detection, skipping and placement apart.
 - detection: eval folders: model x test split, mAP50 / mAP50-95 / AP_small, and the counts at the
   proposer's own threshold (precision / recall).
+- threshold: eval folders: the counts at the proposer's own threshold (S1 Table II, S2 Table I, S3 Table 3).
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ from pathlib import Path
 
 from experiments.metrics import wilson_interval
 from experiments.paired import paired_comparison
-from experiments.report import _name, sorting_rows, trial_run
+from experiments.report import _name, at_threshold_rows, sorting_rows, trial_run
 from experiments.results import run_rows
 
-TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection")
+TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold")
 
 
 def _md(head: list[str], rows: list[list]) -> str:
@@ -125,7 +126,8 @@ def detection(evals: list[dict]) -> str:
     cell = {}
     for e in evals:
         t = e.get("at_threshold") or {}
-        text = " / ".join(f"{e[k]:.3f}" if e[k] is not None else "-" for k in ("map50", "map50_95", "ap_small"))
+        text = " / ".join(f"{e[k]:.3f}" if e[k] is not None and e[k] == e[k] else "-"  # e[k] != e[k]: NaN
+                          for k in ("map50", "map50_95", "ap_small"))
         if t:
             text += f"; at threshold P {t['precision']:.2f} R {t['recall']:.2f}"
         cell[(_name(e), f"{Path(e['data']).name} ({e['frames']})")] = text
@@ -137,11 +139,11 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
     """One README table from run folders (in the order given)."""
     if table not in TABLES:
         raise ValueError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
-    if table == "detection":
+    if table in ("detection", "threshold"):
         evals = [json.loads((d / "metrics.json").read_text()) for d in dirs if (d / "metrics.json").is_file()]
         if not evals:
             raise ValueError("none of these folders holds an eval run (metrics.json)")
-        return detection(evals)
+        return detection(evals) if table == "detection" else _md(*at_threshold_rows(evals))
     runs = [trial_run(d) for d in dirs if (d / "summary.json").is_file()]
     if not runs:
         raise ValueError("none of these folders holds a trial run (summary.json)")

@@ -153,7 +153,7 @@ def _table(title: str, head: list[str], rows: list[list], out: Path, name: str) 
             *("| " + " | ".join(map(str, r)) + " |" for r in rows), ""]
 
 
-def _at_threshold(evals: list[dict], out: Path) -> list[str]:
+def at_threshold_rows(evals: list[dict]) -> tuple[list[str], list[list]]:
     """S1 Table II, S2 Table I, S3 Table 3: counts at the proposer's own threshold, IoU 0.5."""
     head = ["proposer", "data", "precision", "recall", "F1", "IoU (TP mean)", "box area / truth", "mAP50",
             "boxes (false)", "frames all found, no false box"]
@@ -162,7 +162,11 @@ def _at_threshold(evals: list[dict], out: Path) -> list[str]:
              _f(t.get("area_ratio"), 3), _f(e["map50"], 3), f"{t['boxes']} ({t['false_boxes']})",
              _f(t["frames_exact"], 3)]
             for e in evals if (t := e.get("at_threshold"))]
-    return _table("Detection at the proposer's threshold (IoU 0.5)", head, rows, out, "at_threshold.csv")
+    return head, rows
+
+
+def _at_threshold(evals: list[dict], out: Path) -> list[str]:
+    return _table("Detection at the proposer's threshold (IoU 0.5)", *at_threshold_rows(evals), out, "at_threshold.csv")
 
 
 def _cornell(evals: list[dict], folds: list[dict], out: Path) -> list[str]:
