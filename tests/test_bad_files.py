@@ -73,6 +73,13 @@ def _weights_nan(d, tmp_path):
     return ["trials", "--proposer", "yolov8-n", "--proposer-set", f"weights={tmp_path / 'nan.pt'}"]
 
 
+def _weights_without_variant(d, tmp_path):
+    blob = torch.load("detector/weights/yolov8-n.pt", weights_only=True)
+    blob["config"] = {k: v for k, v in blob["config"].items() if k != "variant"}
+    torch.save(blob, tmp_path / "novariant.pt")
+    return ["trials", "--proposer", "yolov8-n", "--proposer-set", f"weights={tmp_path / 'novariant.pt'}"]
+
+
 def _checkpoint_corrupt(d, tmp_path):
     out = tmp_path / "t"
     args = ["train", "--model", "yolov8-n", "--data", str(d), "--out", str(out), "--epochs", "1", "--iters", "1",
@@ -87,6 +94,7 @@ CASES = {"coco {}": (_coco_empty, "is not a COCO file"), "frame without labels":
          "summary {}": (_summary_empty, "is not a trial summary"),
          "weights without config": (_weights_without_config, "w.pt"),
          "weights of NaN": (_weights_nan, "non-finite weights"),
+         "weights without a variant": (_weights_without_variant, "names no variant"),
          "corrupt checkpoint": (_checkpoint_corrupt, "last.pt is not a readable binpick checkpoint")}
 
 

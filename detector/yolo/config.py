@@ -145,7 +145,11 @@ class ModelConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> ModelConfig:
+        """The config a weights file records; every field it names must be there (no variant is guessed)."""
         d = dict(d)
+        missing = [f for f in ("variant", "scale") if f not in d]
+        if missing:
+            raise ValueError(f"the model config names no {' and no '.join(missing)}")
         if d.get("soe") is not None:
             d["soe"] = SOEConfig(**d["soe"])
         return cls(**d)
