@@ -1,4 +1,5 @@
-"""Append-only result rows (JSON Lines), written so that a killed run loses at most the row in flight."""
+"""Run folders: one run at a time (a lock), append-only result rows (JSON Lines, a killed run loses at most the
+row in flight), files written whole or not at all, and run records shipped under docs/results/."""
 
 from __future__ import annotations
 
