@@ -164,9 +164,10 @@ def read_record(root: Path, fid: str) -> dict:
     return rec
 
 
-def load_frame(root: Path, fid: str) -> Frame:
-    """A Frame read back from disk, carrying its ground-truth labels (depth in 1 mm steps)."""
-    rec = read_record(root, fid)
+def load_frame(root: Path, fid: str, rec: dict | None = None) -> Frame:
+    """A Frame read back from disk, carrying its ground-truth labels (depth in 1 mm steps); rec: its record,
+    where the caller has read it already."""
+    rec = read_record(root, fid) if rec is None else rec
     rgb = cv2.imread(str(root / "rgb" / f"{fid}.png"), cv2.IMREAD_COLOR)
     depth = cv2.imread(str(root / "depth" / f"{fid}.png"), cv2.IMREAD_UNCHANGED)
     mask = cv2.imread(str(root / "masks" / f"{fid}.png"), cv2.IMREAD_UNCHANGED)

@@ -60,8 +60,9 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     detections, at_threshold, latencies, top_rects, gt_rects, err_px, err_mm, examples = [], [], [], [], [], [], [], []
     boxed = False
     for fid in ids:
-        frame = dataset.load_frame(root, fid)
-        obs = observation_of(frame, dataset.read_record(root, fid).get("camera") or TOP_CAMERA)
+        rec = dataset.read_record(root, fid)
+        frame = dataset.load_frame(root, fid, rec)
+        obs = observation_of(frame, rec.get("camera") or TOP_CAMERA)
         truth = Truth(seg=frame.seg, labels=frame.labels, K=frame.K, T_world_camera=frame.T_world_camera)
         t0 = time.perf_counter()
         candidates = propose(proposer, obs, truth)
