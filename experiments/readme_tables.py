@@ -27,15 +27,10 @@ from pathlib import Path
 
 from experiments.metrics import wilson_interval
 from experiments.paired import paired_comparison
-from experiments.report import _name, at_threshold_rows, sorting_rows, trial_run
+from experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
 from experiments.results import run_rows
 
 TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold")
-
-
-def _md(head: list[str], rows: list[list]) -> str:
-    return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-                      *("| " + " | ".join(map(str, r)) + " |" for r in rows)]) + "\n"
 
 
 def _rate(k: int, n: int) -> str:
@@ -61,14 +56,14 @@ def scenes(runs: list[dict], before: Path | None = None) -> str:
         row = [f"`{s['setting']}`", s["sensor"], _rate(s["successes"], s["trials"]), _failures(s),
                f"{s['seconds_per_trial']:.1f}"]
         rows.append(row + ([old.get((s["proposer"], s["setting"]), "-")] if old else []))
-    return _md(head, rows)
+    return markdown_table(head, rows)
 
 
 def run_list(runs: list[dict]) -> str:
     head = ["proposer", "scene", "sensor", "success (95% CI)", "failures", "centre error px (mean)"]
     rows = [[_name(s), f"`{s['setting']}`", s["sensor"], _rate(s["successes"], s["trials"]), _failures(s),
              f"{s['center_error_px']['mean']:.2f}" if s["center_error_px"]["mean"] is not None else "-"] for s in runs]
-    return _md(head, rows)
+    return markdown_table(head, rows)
 
 
 def _failures(s: dict) -> str:
@@ -86,7 +81,7 @@ def proposers(runs: list[dict]) -> str:
         if s["setting"].startswith(("conveyor", "bits")) and s["jitter_px"]["median"] is not None:
             text += f", jitter {s['jitter_px']['median']:.2f} px"
         cell[(_name(s), s["setting"])] = text
-    return _md(["proposer", *settings], [[n, *(cell.get((n, st), "-") for st in settings)] for n in names])
+    return markdown_table(["proposer", *settings], [[n, *(cell.get((n, st), "-") for st in settings)] for n in names])
 
 
 def pairs(runs: list[dict]) -> str:
@@ -101,7 +96,7 @@ def pairs(runs: list[dict]) -> str:
                                                                                                 "inconclusive")
             rows.append([f"`{setting}`", _name(a), _name(b), c["n"], f"{100 * c['diff']:+.1f} pts",
                          f"{100 * lo:+.1f} to {100 * hi:+.1f}", f"{c['mcnemar_p']:.3f}", verdict])
-    return _md(head, rows)
+    return markdown_table(head, rows)
 
 
 def by_draw(runs: list[dict], draw: str = "light") -> str:
@@ -118,7 +113,7 @@ def by_draw(runs: list[dict], draw: str = "light") -> str:
                  for level, v in sorted(groups.items(), reverse=True)]
     if not rows:
         raise ValueError(f"no row of these runs records a {draw} draw (runs made before rows held their draws)")
-    return _md(head, rows)
+    return markdown_table(head, rows)
 
 
 def detection(evals: list[dict]) -> str:
@@ -132,7 +127,7 @@ def detection(evals: list[dict]) -> str:
             text += f"; at threshold P {t['precision']:.2f} R {t['recall']:.2f}"
         cell[(_name(e), f"{Path(e['data']).name} ({e['frames']})")] = text
     names = list(dict.fromkeys(_name(e) for e in evals))
-    return _md(["model", *datas], [[n, *(cell.get((n, d), "-") for d in datas)] for n in names])
+    return markdown_table(["model", *datas], [[n, *(cell.get((n, d), "-") for d in datas)] for n in names])
 
 
 def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> str:
@@ -143,7 +138,7 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
         evals = [json.loads((d / "metrics.json").read_text()) for d in dirs if (d / "metrics.json").is_file()]
         if not evals:
             raise ValueError("none of these folders holds an eval run (metrics.json)")
-        return detection(evals) if table == "detection" else _md(*at_threshold_rows(evals))
+        return detection(evals) if table == "detection" else markdown_table(*at_threshold_rows(evals))
     runs = [trial_run(d) for d in dirs if (d / "summary.json").is_file()]
     if not runs:
         raise ValueError("none of these folders holds a trial run (summary.json)")
@@ -152,5 +147,5 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
     if table == "light":
         return by_draw(runs, "light")
     if table == "bits":
-        return _md(*sorting_rows(runs))
+        return markdown_table(*sorting_rows(runs))
     return {"runs": run_list, "proposers": proposers, "pairs": pairs}[table](runs)

@@ -144,13 +144,18 @@ def write_report(dirs: list[Path], out: Path) -> str:
     return text
 
 
+def markdown_table(head: list[str], rows: list[list]) -> str:
+    """The Markdown of a table: header, rule, one line per row."""
+    return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+                      *("| " + " | ".join(map(str, r)) + " |" for r in rows)]) + "\n"
+
+
 def _table(title: str, head: list[str], rows: list[list], out: Path, name: str) -> list[str]:
     """A Markdown table (and its CSV in out/name), or nothing without rows."""
     if not rows:
         return []
     _csv(out / name, head, rows)
-    return [f"## {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-            *("| " + " | ".join(map(str, r)) + " |" for r in rows), ""]
+    return [f"## {title}", "", *markdown_table(head, rows).splitlines(), ""]
 
 
 def at_threshold_rows(evals: list[dict]) -> tuple[list[str], list[list]]:
