@@ -162,6 +162,13 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("--detectors", action="store_true",
                    help="instead: size and batch-1 CPU latency of every detector variant, torch and ONNX Runtime")
     b.add_argument("--runs", type=int, default=100, help="--detectors: timed runs per model (median reported)")
+    b.add_argument("--soak", type=int, metavar="N",
+                   help="instead: N oracle trials across every scene with faults injected (docs/DESIGN.md, Soak)")
+    b.add_argument("--fault-rate", type=float, default=0.01, help="--soak: probability a trial's settling blows up")
+    b.add_argument("--kill-rate", type=float, default=0.002, help="--soak: probability a worker is killed after a row")
+    b.add_argument("--workers", type=int, default=2, help="--soak: worker processes (2 or more)")
+    b.add_argument("--seed", type=int, default=0, help="--soak: run seed")
+    b.add_argument("--resume", action="store_true", help="--soak: continue the soak in --out")
     return p
 
 
@@ -383,6 +390,12 @@ def _cmd_bench(args) -> int:
         if args.runs < 1:
             raise ValueError(f"--runs must be >= 1, got {args.runs}")
         print(bench_detectors(args.out, runs=args.runs)["markdown"])
+        return 0
+    if args.soak is not None:
+        from experiments.soak import run_soak
+
+        print(run_soak(args.out, args.soak, seed=args.seed, fault_rate=args.fault_rate, kill_rate=args.kill_rate,
+                       workers=args.workers, resume=args.resume)["markdown"])
         return 0
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")

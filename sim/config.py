@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
 from sim.robot import ROBOTS
 
@@ -156,6 +158,10 @@ class FaultConfig:
             raise ValueError(f"fault.settle_blowup must be a probability in [0, 1], got {self.settle_blowup}")
         if self.worker_exit < -1:
             raise ValueError(f"fault.worker_exit must be a trial index or -1 (none), got {self.worker_exit}")
+
+    def settle_blows_up(self, scene_seed: int) -> bool:
+        """Whether the scene of this seed is given a settle blow-up (a draw of its own from the seed)."""
+        return bool(self.settle_blowup) and np.random.default_rng([scene_seed, 17]).uniform() < self.settle_blowup
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -446,8 +446,7 @@ class Scene:
                              dtype=int).reshape(-1, 3)
         lin, ang = np.concatenate([dofs[:, :3], node_dofs]).reshape(-1, 3), dofs[:, 3:]
         v_surface = self.cell.surface_velocity()
-        blowup = self.config.fault.settle_blowup
-        if blowup and lin.size and np.random.default_rng([self.seed or 0, 17]).uniform() < blowup:
+        if lin.size and self.config.fault.settle_blows_up(self.seed or 0):
             d.qvel[lin[0]] = np.inf  # fault injection (tests): the next step's state is non-finite
         t0, still = d.time, 0
         while d.time - t0 < self.config.settle_s:

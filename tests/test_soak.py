@@ -1,0 +1,37 @@
+"""The soak: faults injected (settle blow-ups, workers killed from outside), every row kept once."""
+
+import json
+
+import pytest
+
+from experiments.cli import main
+from experiments.soak import run_soak
+
+
+def test_soak_survives_blowups_and_killed_workers(tmp_path):
+    out = tmp_path / "soak"
+    summary = run_soak(out, 8, fault_rate=0.4, kill_rate=0.5, workers=2, progress=False,
+                       scene_ids=("bits-v0", "conveyor-v0"))
+    assert summary["crashes"] == 0 and summary["crash_messages"] == []
+    assert summary["lost"] == 0 and summary["duplicated"] == 0 and summary["rows"] == 8
+    assert summary["injected"] > 0 and summary["missed_faults"] == 0
+    assert summary["sim_invalid"] == summary["injected"] + summary["uninjected_invalid"]
+    assert summary["kills"] >= 1  # the kill draws come at rows 1-2 of 4; the run is still going then
+    assert summary["memory"] and all(m["first_mb"] > 0 for m in summary["memory"])
+    assert json.loads((out / "soak.json").read_text())["rows"] == 8
+    assert "| all | 8 | 8 | 0 | 0 |" in (out / "soak.md").read_text()
+    again = run_soak(out, 8, fault_rate=0.4, kill_rate=0.5, workers=2, progress=False, resume=True,
+                     scene_ids=("bits-v0", "conveyor-v0"))  # a finished soak resumes to the same rows
+    assert again["rows"] == 8 and again["scenes"] == summary["scenes"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--soak", "0"], "--soak must be 1-1,000,000, got 0"),
+    (["--soak", "5", "--workers", "1"], "--workers must be 2-64, got 1"),
+    (["--soak", "5", "--fault-rate", "nan"], "--fault-rate must be a probability in [0, 0.5], got nan"),
+    (["--soak", "5", "--kill-rate", "0.9"], "--kill-rate must be a probability in [0, 0.5], got 0.9"),
+])
+def test_soak_bad_options(tmp_path, capsys, argv, message):
+    assert main(["bench", *argv, "--out", str(tmp_path / "s")]) == 2
+    assert capsys.readouterr().err.strip() == f"binpick: error: {message}"
+    assert not (tmp_path / "s" / "config.json").exists()
