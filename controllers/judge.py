@@ -199,3 +199,10 @@ class TrialRow:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    WALL_CLOCK = ("detect_s", "wall_s")  # measured times: the only fields that differ between runs of a trial
+
+    @staticmethod
+    def comparable(row: dict) -> dict:
+        """A row without its wall-clock times: what must be identical on a rerun, resume or other worker count."""
+        return {k: v for k, v in row.items() if k not in TrialRow.WALL_CLOCK}

@@ -420,8 +420,12 @@ def main(argv: list[str] | None = None) -> int:
     except TypeError as e:  # unknown keyword of a proposer
         print(f"binpick: error: {e}", file=sys.stderr)
         return 2
-    except (ValueError, OSError) as e:
+    except ValueError as e:
         print(f"binpick: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a path that cannot be read or written: the path and the reason, without "[Errno N]"
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"binpick: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except BinpickError as e:  # not bad input: the simulation itself failed (a blow-up), or a proposer peeked
         print(f"binpick: error: {e}", file=sys.stderr)

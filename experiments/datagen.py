@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from experiments import dataset
-from experiments.results import check_count, check_seed, claimed, run_lock, write_json_atomic
+from experiments.results import check_count, check_seed, claimed, run_lock, write_fault, write_json_atomic
 from experiments.workers import run_parallel
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
@@ -198,7 +198,8 @@ def _write(sequence: int) -> int:
 def generate(spec: DatagenSpec, root: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
     """Write the dataset; returns counts and throughput (frames per second of this run)."""
     with run_lock(root), claimed(root, spec.to_dict(), resume, "dataset",
-                                 lambda: any((root / "frames").glob("*.json"))):
+                                 lambda: any((root / "frames").glob("*.json"))), \
+            write_fault(spec.scene_config.fault.enospc):
         dataset.make_dirs(root, spec.float_depth)
         return _generate(spec, root, workers, progress)
 

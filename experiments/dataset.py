@@ -91,9 +91,7 @@ def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], seq
         "camera": camera, **(origin or {}),
         "labels": [dict(lab.to_dict(), labeled=is_labeled(lab)) for lab in labels],
     }
-    tmp = root / "frames" / f"{fid}.json.tmp"
-    tmp.write_text(json.dumps(record))
-    os.replace(tmp, root / "frames" / f"{fid}.json")
+    write_json_atomic(root / "frames" / f"{fid}.json", record, indent=None)
 
 
 def _imwrite(path: Path, img: np.ndarray) -> None:
@@ -256,7 +254,9 @@ def export_yolo(root: Path, splits: dict[str, list[str]]) -> None:
                     write_bytes_atomic(dst, (root / "rgb" / f"{fid}.png").read_bytes())
     names = "\n".join(f"  {i}: {n}" for i, n in enumerate(CLASS_NAMES))
     entries = "\n".join(f"{s}: images/{s}" for s in splits)
-    write_text_atomic(yolo / "data.yaml", f"path: {yolo.resolve()}\n{entries}\nnames:\n{names}\n")
+    # No `path:` key: Ultralytics then takes the folder of data.yaml as the root, so a copied or moved dataset
+    # still points at its own images.
+    write_text_atomic(yolo / "data.yaml", f"{entries}\nnames:\n{names}\n")
 
 
 def export_cornell(root: Path, split: str, coco: dict) -> None:

@@ -4,12 +4,15 @@ row in flight), files written whole or not at all, and run records shipped under
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import gzip
 import json
 import os
 import shutil
 from pathlib import Path
+
+from sim.config import without_fault_events
 
 MAX_SEED = 2**32 - 1  # run seeds: 0 .. MAX_SEED (numpy's SeedSequence takes any non-negative int; one range, named)
 
@@ -46,13 +49,46 @@ def run_lock(out: Path):
         os.close(fd)  # closing releases the lock; the file stays (a stale one is harmless: nothing holds it)
 
 
+_write_fault = {"at": 0, "count": 0}  # fault.enospc (tests): which write fails, and how many were made
+
+
+@contextlib.contextmanager
+def write_fault(at: int):
+    """Test-only (fault.enospc=K): while this holds, the K-th file write of this process (a row appended or
+    a file written, counted from 1) fails half-way with ENOSPC, as on a full disk.  K <= 0 changes nothing.
+    Yields the counter ({"at", "count"}: writes made so far)."""
+    if at <= 0:
+        yield _write_fault
+        return
+    _write_fault.update(at=at, count=0)
+    try:
+        yield _write_fault
+    finally:
+        _write_fault.update(at=0, count=0)
+
+
+def _write_failing(f, data) -> None:
+    """f.write(data), or half of it and then ENOSPC where the write fault says so."""
+    if _write_fault["at"] > 0:
+        _write_fault["count"] += 1
+        if _write_fault["count"] == _write_fault["at"]:
+            f.write(data[:len(data) // 2])
+            f.flush()
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    f.write(data)
+
+
 def append_row(path: Path, row: dict) -> None:
-    """Append one JSON row with a single write, flushed and fsync'ed."""
+    """Append one JSON row with a single write, flushed and fsync'ed.  A failed write (a full disk) names the
+    path; a torn row it leaves is cut off by the next read (read_rows)."""
     line = json.dumps(row, sort_keys=True) + "\n"
-    with open(path, "a", encoding="utf-8") as f:
-        f.write(line)
-        f.flush()
-        os.fsync(f.fileno())
+    try:
+        with open(path, "a", encoding="utf-8") as f:
+            _write_failing(f, line)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:
+        raise OSError(e.errno, f"could not write {path}: {e.strerror}") from None
 
 
 def trial_rows(path: Path) -> list[dict]:
@@ -97,17 +133,19 @@ def read_rows(path: Path) -> list[dict]:
 def claimed(out: Path, config: dict, resume: bool, what: str, wrote=lambda: False):
     """claim_run_folder for the duration of a run: where this run made the claim and fails before writing
     a row (a worker that cannot start, a pose the robot cannot reach), the claim is withdrawn, so that the
-    corrected command is not refused as "another config".  wrote(): whether the run has written any result."""
+    corrected command is not refused as "another config" (the folder was empty: what the run left in it, such
+    as a frame's images without its record, goes too).  wrote(): whether the run has written any result."""
     fresh = not (out / "config.json").exists()
     claim_run_folder(out, config, resume, what)
     try:
         yield
     except BaseException:
-        if fresh and not wrote():
-            (out / "config.json").unlink(missing_ok=True)
-            for sub in sorted(out.rglob("*"), key=lambda p: -len(p.parts)):  # the empty folders the run made
-                if sub.is_dir() and not any(sub.iterdir()):
+        if fresh and not wrote():  # the folder was empty before this run: all in it is this run's
+            for sub in sorted(out.rglob("*"), key=lambda p: -len(p.parts)):
+                if sub.is_dir():
                     sub.rmdir()
+                elif sub.name != "run.lock":
+                    sub.unlink()
         raise
 
 
@@ -122,7 +160,7 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
             old = json.loads(path.read_text())
         except json.JSONDecodeError as e:
             raise ValueError(f"{path} is corrupt: {e.msg} at line {e.lineno}") from None
-        if old != current:
+        if without_fault_events(old) != current:
             changed = sorted(k for k in current if old.get(k) != current[k])
             raise ValueError(f"{out} holds a {what} made with another config (differs in: {', '.join(changed)}); "
                              "use a new --out folder")
@@ -139,7 +177,7 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
     tmp = path.with_name(path.name + ".tmp")
     try:
         with open(tmp, "wb") as f:
-            f.write(data)
+            _write_failing(f, data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

@@ -191,7 +191,8 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
     results.check_count(video, "--video", 0, trials)
     rows = out / "attempts.jsonl"
     with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
-                                                lambda: rows.exists() and rows.stat().st_size > 0):
+                                                lambda: rows.exists() and rows.stat().st_size > 0), \
+            results.write_fault(spec.scene_config.fault.enospc):
         return _run_locked(spec, trials, out, workers, progress, video)
 
 

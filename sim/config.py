@@ -148,16 +148,26 @@ class FaultConfig:
     non-finite velocity before the first step): the trial is SIM_INVALID, datagen draws the scene again.
     worker_exit: the trial index (or datagen sequence) at which a worker process dies abruptly (-1: none);
     only in worker processes (--workers >= 2).
+    enospc: the K-th file write of the command's own process (a result row, a frame's record, an export)
+    fails half-way with "No space left on device" (0: none); with --workers >= 2 only the parent's writes
+    (rows, exports) count.
+    worker_exit and enospc are events of one process, not conditions of the run: they are left out of the
+    run's recorded config (EVENTS), so the run resumes without them.
     """
+
+    EVENTS = ("worker_exit", "enospc")
 
     settle_blowup: float = 0.0
     worker_exit: int = -1
+    enospc: int = 0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.settle_blowup <= 1.0:
             raise ValueError(f"fault.settle_blowup must be a probability in [0, 1], got {self.settle_blowup}")
         if self.worker_exit < -1:
             raise ValueError(f"fault.worker_exit must be a trial index or -1 (none), got {self.worker_exit}")
+        if self.enospc < 0:
+            raise ValueError(f"fault.enospc must be a write count, 1 or more (0: none), got {self.enospc}")
 
     def settle_blows_up(self, scene_seed: int) -> bool:
         """Whether the scene of this seed is given a settle blow-up (a draw of its own from the seed)."""
@@ -254,7 +264,21 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The config as recorded with a run (the fault events left out: FaultConfig.EVENTS)."""
+        return without_fault_events(dataclasses.asdict(self))
+
+
+def without_fault_events(config: dict) -> dict:
+    """A recorded config (or any dict holding one) without FaultConfig.EVENTS, also where older binpick wrote
+    them."""
+    out = {}
+    for k, v in config.items():
+        if k == "fault" and isinstance(v, dict):
+            v = {f: x for f, x in v.items() if f not in FaultConfig.EVENTS}
+        elif isinstance(v, dict):
+            v = without_fault_events(v)
+        out[k] = v
+    return out
 
 
 SCENES: dict[str, SceneConfig] = {

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import sim
+from controllers.judge import TrialRow
 from experiments.trials import TrialRunner, TrialSpec
 from sim.catalog import part_type
 from sim.cells.nests import Nest
@@ -14,7 +15,6 @@ from sim.config import SCENES, RandomizationConfig, SceneConfig, SensorConfig, s
 from sim.scene import Scene
 
 SMALL = {"width": 320, "height": 240}
-TIMING = {"detect_s", "wall_s"}
 
 
 def test_every_scene_has_a_gym_id():
@@ -47,7 +47,7 @@ def test_same_seed_same_outcome_on_a_running_belt():
     rows = []
     for _ in range(2):
         runner = TrialRunner(spec)
-        rows.append({k: v for k, v in runner.run(1).items() if k not in TIMING})
+        rows.append(TrialRow.comparable(runner.run(1)))
         runner.close()
     assert rows[0] == rows[1]
     assert rows[0]["outcome"] == "SUCCESS" and rows[0]["phase_s"]["TRANSPORT"] > 0

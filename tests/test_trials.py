@@ -2,11 +2,11 @@ import json
 
 import pytest
 
+from controllers.judge import TrialRow
 from experiments.trials import TrialRunner, TrialSpec, run_trials
 from sim.config import SceneConfig
 
 SPEC = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=6), proposer="oracle", seed=0)
-TIMING_KEYS = {"wall_s", "detect_s"}
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def test_short_seeded_oracle_run_succeeds(runner):
 
 def test_same_seed_same_outcome(runner):
     a, b = runner.run(5), TrialRunner(SPEC).run(5)
-    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING_KEYS}  # noqa: E731
+    strip = TrialRow.comparable
     assert strip(a) == strip(b)
 
 
