@@ -120,9 +120,6 @@ MAX_FRAMES = 1_000_000  # --frames
 SPLIT_STREAMS = {"train": 1, "val": 2, "test": 3}  # four-word entropy: unlike trials' [seed, index]
 
 
-REDRAWS = 3  # a scene that blows up while settling is drawn again from its stream this many times
-
-
 def split_scene_seed(seed: int, split: str, index: int, redraw: int = 0) -> int:
     """Scene seed of the `index`-th sequence of `split` of a dataset made with `seed` (`redraw`: the how-many-th
     new draw after blow-ups, still of that split's stream)."""
@@ -142,16 +139,14 @@ class _SequenceWriter:
         split = self.splits[sequence]
         scene = self.scenes[self.split_types[split]]
         stream = self.spec.seed_stream(sequence)
-        for redraw in range(REDRAWS + 1):  # no frame of a blown-up scene, and no silent gap either
-            scene_seed = split_scene_seed(stream["seed"], stream["split"], stream["index"], redraw)
-            try:
-                scene.reset(scene_seed)
-                break
-            except SimulationInvalid as e:
-                if redraw == REDRAWS:
-                    raise SimulationInvalid(f"sequence {sequence}: {e} in {REDRAWS + 1} draws; no frame of it is "
-                                            "written (a smaller --set timestep avoids it)") from None
-                print(f"warning: sequence {sequence} (scene seed {scene_seed}): {e}; drawn again", file=sys.stderr)
+        def warn(scene_seed, error):
+            print(f"warning: sequence {sequence} (scene seed {scene_seed}): {error}; drawn again", file=sys.stderr)
+
+        try:  # no frame of a blown-up scene, and no silent gap either
+            scene_seed, redraw = scene.reset_drawing_again(
+                lambda k: split_scene_seed(stream["seed"], stream["split"], stream["index"], k), warn)
+        except SimulationInvalid as e:
+            raise SimulationInvalid(f"sequence {sequence}: {e}; no frame of it is written") from None
         stream = {**stream, "redraw": redraw}
         m, d = scene.model, scene.data
         n_sub = max(1, int(round(FRAME_DT / m.opt.timestep)))

@@ -15,9 +15,14 @@ Reward: 1.0 when the attempt's outcome is SUCCESS (the intended part lifted >= 5
 the workcell wants the named class; on a running belt the grasp is intercepted), 0.0 otherwise (a skip
 call, SKIPPED, earns nothing: the episode is about picking).  The episode terminates when the pick area
 is empty and is truncated after `max_attempts`.  `info` holds the outcome, its reason and the row.
+
+Reset: a scene that blows up while settling is never handed out: a RuntimeWarning names its seed and another
+scene is drawn (info["redraws"] counts them; SimulationInvalid after SETTLE_REDRAWS more).
 """
 
 from __future__ import annotations
+
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -87,11 +92,15 @@ class BinPickEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        scene_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self.scene.reset(scene_seed)
+
+        def warn(scene_seed, error):
+            warnings.warn(f"scene seed {scene_seed}: {error}; drawing another scene", RuntimeWarning, stacklevel=3)
+
+        scene_seed, redraws = self.scene.reset_drawing_again(lambda _: int(self.np_random.integers(0, 2**31 - 1)),
+                                                             warn)
         self.executor = GraspExecutor(self.scene, self.ik)
         self._attempts = 0
-        return self._observe(), {"scene_seed": scene_seed, "parts_in_tray": self._parts_in_tray()}
+        return self._observe(), {"scene_seed": scene_seed, "redraws": redraws, "parts_in_tray": self._parts_in_tray()}
 
     def _parts_in_tray(self) -> int:
         return sum(self.scene.in_pick_area(p) for p in self.scene.parts)

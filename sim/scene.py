@@ -28,6 +28,7 @@ WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the
 SUCTION_TIP_Z = 0.245  # m in the gripper body frame: the needle's tip, 115 mm beyond the fingertips
 SUCTION_SITE = "suction_tip"
 FLEX_NODE_SUFFIXES = tuple(f"{a}_{b}_{c}" for a in (0, 1) for b in (0, 1) for c in (0, 1))
+SETTLE_REDRAWS = 3  # a scene that blows up while settling is drawn again this many times (datagen, gym reset)
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
 _START_POSES: dict[tuple, np.ndarray] = {}  # start joint angles by TCP position (IK solved once)
 
@@ -463,6 +464,22 @@ class Scene:
         """Build the scene of this seed and let the parts settle."""
         self.build(seed)
         self.settle()
+
+    def reset_drawing_again(self, draw_seed, on_redraw) -> tuple[int, int]:
+        """reset(draw_seed(0)); where settling blows up (SimulationInvalid), on_redraw(seed, error) and
+        reset(draw_seed(1)), ... at most SETTLE_REDRAWS more times, then SimulationInvalid.  A blown-up scene
+        is never used, and never replaced silently.  Returns (the scene seed used, redraws)."""
+        for redraw in range(SETTLE_REDRAWS + 1):
+            seed = draw_seed(redraw)
+            try:
+                self.reset(seed)
+                return seed, redraw
+            except SimulationInvalid as e:
+                if redraw == SETTLE_REDRAWS:
+                    raise SimulationInvalid(f"{e} in {SETTLE_REDRAWS + 1} scene draws (a smaller --set timestep "
+                                            "avoids it)") from None
+                on_redraw(seed, e)
+        raise AssertionError("unreachable")
 
     # ---- state ---------------------------------------------------------------------
     def flex_vertices(self, part: PartInstance) -> np.ndarray:

@@ -40,3 +40,25 @@ def test_same_seed_same_rollout():
     for fa, fb in zip(a[0], b[0], strict=True):
         for key in ("rgb", "depth", "segmentation"):
             np.testing.assert_array_equal(fa[key], fb[key])
+
+
+def test_reset_draws_again_where_settling_blows_up():
+    import pytest
+
+    from sim.config import FaultConfig, SceneConfig
+    from sim.errors import SimulationInvalid
+    from sim.gym_env import BinPickEnv
+
+    faulty = SceneConfig(fault=FaultConfig(settle_blowup=0.5), **SMALL)
+    env = BinPickEnv("bin-v0", config=faulty)
+    seed = next(s for s in range(50) if faulty.fault.settle_blows_up(
+        int(np.random.default_rng(s).integers(0, 2**31 - 1))))  # gymnasium's np_random of reset(seed=s)
+    with pytest.warns(RuntimeWarning, match="blew up|non-finite|unstable") as caught:
+        obs, info = env.reset(seed=seed)
+    assert info["redraws"] == len(caught) >= 1 and not faulty.fault.settle_blows_up(info["scene_seed"])
+    assert np.isfinite(env.unwrapped.scene.data.qpos).all() and obs["depth"].max() > 0
+    env.close()
+    always = BinPickEnv("bin-v0", config=SceneConfig(fault=FaultConfig(settle_blowup=1.0), **SMALL))
+    with pytest.warns(RuntimeWarning), pytest.raises(SimulationInvalid, match="in 4 scene draws"):
+        always.reset(seed=0)
+    always.close()
