@@ -188,6 +188,7 @@ def test_a_scene_that_blows_up_is_drawn_again_and_said_so(tmp_path, capsys):
     """fault.settle_blowup (tests only) blows up settling for a seeded share of scenes: datagen draws each
     such scene again from its split's stream, with a warning line, and records the redraw."""
     from sim.config import FaultConfig
+    from sim.errors import SimulationInvalid
 
     cfg = SceneConfig(parts=2, width=160, height=120, fault=FaultConfig(settle_blowup=0.5))
     generate(DatagenSpec(scene="bin-v0", scene_config=cfg, frames=6, seed=5), tmp_path / "d", progress=False)
@@ -196,5 +197,5 @@ def test_a_scene_that_blows_up_is_drawn_again_and_said_so(tmp_path, capsys):
     assert len(recs) == 6 and warnings and all("drawn again" in w for w in warnings)
     assert sum(r["seed_stream"]["redraw"] for r in recs) == len(warnings)
     always = SceneConfig(parts=2, width=160, height=120, fault=FaultConfig(settle_blowup=1.0))
-    with pytest.raises(Exception, match="in 4 draws"):
+    with pytest.raises(SimulationInvalid, match="in 4 scene draws"):
         generate(DatagenSpec(scene="bin-v0", scene_config=always, frames=1, seed=5), tmp_path / "e", progress=False)
