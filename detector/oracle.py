@@ -37,8 +37,8 @@ class OracleProposer:
     privileged = True
 
     def __init__(self, *, noise_px: float = 0.0, seed: int = 0) -> None:
-        if noise_px < 0:
-            raise ValueError(f"noise_px must be >= 0, got {noise_px}")
+        if not 0 <= noise_px <= 100:  # NaN fails too
+            raise ValueError(f"noise_px must be 0-100 px, got {noise_px}")
         self.noise_px = noise_px
         self.rng = np.random.default_rng(seed)
 

@@ -5,6 +5,7 @@ continues only the same config), log.csv (one row per epoch) and training.png.""
 from __future__ import annotations
 
 import csv
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,9 @@ def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn
     if not resume:
         raise ValueError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
     try:
-        ck = torch.load(last, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns about foreign pickles before refusing them: one line only
+            warnings.simplefilter("ignore")
+            ck = torch.load(last, map_location="cpu", weights_only=True)
         ck["train_config"], ck["model"], ck["optimizer"]  # noqa: B018  (the keys a checkpoint has)
     except Exception as e:  # a torn or foreign file: unpickling, zip or key errors alike
         raise ValueError(f"{last} is not a readable binpick checkpoint ({type(e).__name__}); delete it to train "

@@ -7,6 +7,7 @@ rectangle detector, detector.msgd); each network class names its format in WEIGH
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import torch
@@ -44,7 +45,9 @@ def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
     if not path.is_file():
         raise ValueError(f"no weights at {path}; train them with `binpick train` (see README)")
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns about foreign pickles before refusing them: one line only
+            warnings.simplefilter("ignore")
+            blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for a damaged file
         raise ValueError(f"{path} is not a readable weights file ({type(e).__name__})") from None
     builders = _builders()

@@ -21,6 +21,24 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+class _Number:
+    """argparse type of every numeric option: an int (or a float) within [low, high], checked while parsing,
+    before any work; the error names the option (argparse adds it) and the valid range."""
+
+    def __init__(self, low, high, kind=int) -> None:
+        self.low, self.high, self.kind = low, high, kind
+        self.valid = f"an integer {low}-{high:,}" if kind is int else f"a number in [{low}, {high}]"
+
+    def __call__(self, text: str):
+        try:
+            value = self.kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expects {self.valid}, got {text!r}") from None
+        if not self.low <= value <= self.high:  # NaN fails too
+            raise argparse.ArgumentTypeError(f"must be {self.valid}, got {text}")
+        return value
+
+
 def _pairs(items: list[str], what: str) -> dict[str, str]:
     out = {}
     for item in items:
@@ -59,17 +77,35 @@ def _bool_or_number(name: str, value: str, flag: str = "--soe-set") -> bool | in
 
 
 def _build_parser() -> argparse.ArgumentParser:
+    from controllers.calibration import MAX_VIEWS, MIN_VIEWS
     from detector.proposer import PROPOSERS
+    from detector.training_limits import TRAINING_LIMITS
+    from experiments.limits import (
+        MAX_BENCH_RUNS,
+        MAX_FRAMES,
+        MAX_MEASURE,
+        MAX_SEED,
+        MAX_SEQUENCE_LENGTH,
+        MAX_SOAK_TRIALS,
+        MAX_TRIALS,
+        MAX_WORKERS,
+    )
     from sim.config import SCENES
+
+    seed = _Number(0, MAX_SEED)
+    workers = _Number(1, min(MAX_WORKERS, 4 * (os.cpu_count() or 1)))
+
+    def _train(name: str) -> _Number:
+        return _Number(*TRAINING_LIMITS[name])
 
     p = _Parser(prog="binpick", description="Closed-loop simulated bin-picking benchmark.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     t = sub.add_parser("trials", help="run seeded first-attempt grasp trials and print the success table")
     t.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
     t.add_argument("--proposer", default="oracle", help=f"grasp proposer ({', '.join(PROPOSERS)})")
-    t.add_argument("--trials", type=int, default=10, help="number of trials (default 10)")
-    t.add_argument("--seed", type=int, default=0, help="run seed; trial seeds derive from it")
-    t.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    t.add_argument("--trials", type=_Number(1, MAX_TRIALS), default=10, help="number of trials (default 10)")
+    t.add_argument("--seed", type=seed, default=0, help="run seed; trial seeds derive from it")
+    t.add_argument("--workers", type=workers, default=1, help="parallel worker processes")
     t.add_argument("--out", type=Path, default=None,
                    help="results folder (default runs/SCENE_PROPOSER_seedS_TIME)")
     t.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
@@ -77,17 +113,19 @@ def _build_parser() -> argparse.ArgumentParser:
     t.add_argument("--proposer-set", dest="proposer_sets", action="append", default=[], metavar="NAME=VALUE",
                    help="proposer option, e.g. noise_px=2 for the oracle (repeatable)")
     t.add_argument("--resume", action="store_true", help="continue the run already in --out")
-    t.add_argument("--video", type=int, default=0, metavar="K", help="record the first K trials as MP4 (view camera)")
+    t.add_argument("--video", type=_Number(0, MAX_TRIALS), default=0, metavar="K",
+                   help="record the first K trials as MP4 (view camera)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = sub.add_parser("datagen", help="generate a labeled synthetic dataset (COCO, YOLO, Cornell labels)")
     g.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
-    g.add_argument("--frames", type=int, default=100, help="number of frames")
-    g.add_argument("--seed", type=int, default=0, help="dataset seed")
+    g.add_argument("--frames", type=_Number(1, MAX_FRAMES), default=100, help="number of frames")
+    g.add_argument("--seed", type=seed, default=0, help="dataset seed")
     g.add_argument("--out", type=Path, required=True, help="dataset folder (new, or one to --resume)")
-    g.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    g.add_argument("--workers", type=workers, default=1, help="parallel worker processes")
     g.add_argument("--splits", default="7:1:2", help="train:val:test weights per sequence (default 7:1:2)")
     g.add_argument("--split-mode", default="sequence", help="sequence (default) or object (disjoint part types)")
-    g.add_argument("--sequence-length", type=int, default=1, help="consecutive frames per scene, 30 Hz")
+    g.add_argument("--sequence-length", type=_Number(1, MAX_SEQUENCE_LENGTH), default=1,
+                   help="consecutive frames per scene, 30 Hz")
     g.add_argument("--float-depth", action="store_true", help="also store float32 depth (.npy)")
     g.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help="scene option")
     g.add_argument("--resume", action="store_true", help="finish the dataset already in --out")
@@ -106,9 +144,9 @@ def _build_parser() -> argparse.ArgumentParser:
     ms.add_argument("what", help="angles, depth-repair, segmentation or anchors (S4 Table 1, needs --data)")
     ms.add_argument("--data", type=Path, default=None, help="anchors: the dataset whose rectangles are matched")
     ms.add_argument("--out", type=Path, default=None, help="JSON file to write (default: print only)")
-    ms.add_argument("--seed", type=int, default=0, help="seed")
-    ms.add_argument("--repeats", type=int, default=30, help="angles: repeats per angle")
-    ms.add_argument("--frames", type=int, default=10, help="depth-repair, segmentation: frames")
+    ms.add_argument("--seed", type=seed, default=0, help="seed")
+    ms.add_argument("--repeats", type=_Number(1, MAX_MEASURE), default=30, help="angles: repeats per angle")
+    ms.add_argument("--frames", type=_Number(1, MAX_MEASURE), default=10, help="depth-repair, segmentation: frames")
     tr = sub.add_parser("train", help="train a detector on binpick datasets (CPU, checkpoints, --resume)")
     tr.add_argument("--model", default="yolov8-n",
                     help="yolov8-n|s, yolov8-p2-n|s, soe-yolov8-n|s, csam-yolov8-n|s, yolox-n|s, yolox-shrink-n|s, "
@@ -119,17 +157,22 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="S0 module switch or parameter for the ablation, e.g. fusion=false (soe-yolov8 only)")
     tr.add_argument("--msgd-set", dest="msgd_sets", action="append", default=[], metavar="NAME=true|false|NUMBER",
                     help="msgd option, e.g. background=false, top_down=false, rgbd=false (msgd only)")
-    tr.add_argument("--folds", type=int, default=0, help="msgd: k-fold cross-validation over all frames (S4: 5)")
-    tr.add_argument("--fold", type=int, default=0, help="msgd: the held-out fold, 0 .. folds - 1")
+    tr.add_argument("--folds", type=_train("folds"), default=0,
+                    help="msgd: k-fold cross-validation over all frames (S4: 5)")
+    tr.add_argument("--fold", type=_Number(0, TRAINING_LIMITS["folds"][1] - 1), default=0,
+                    help="msgd: the held-out fold, 0 .. folds - 1")
     tr.add_argument("--split-by", default="image", help="msgd folds: image or object (by part type)")
-    tr.add_argument("--pairs", type=int, default=1, help="consecutive-frame pairs per batch where data has them")
-    tr.add_argument("--val-frames", type=int, default=40, help="validation frames per dataset each epoch")
+    tr.add_argument("--pairs", type=_train("pairs"), default=1,
+                    help="consecutive-frame pairs per batch where data has them")
+    tr.add_argument("--val-frames", type=_train("val_frames"), default=40,
+                    help="validation frames per dataset each epoch")
     tr.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, log.csv, training.png")
-    tr.add_argument("--epochs", type=int, default=30)
-    tr.add_argument("--batch", type=int, default=8)
-    tr.add_argument("--imgsz", type=int, default=320, help="training crop size, px (inference runs at full size)")
-    tr.add_argument("--iters", type=int, default=None, help="batches per epoch (default: one pass)")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--epochs", type=_train("epochs"), default=30)
+    tr.add_argument("--batch", type=_train("batch"), default=8)
+    tr.add_argument("--imgsz", type=_train("crop"), default=320,
+                    help="training crop size, px (inference runs at full size)")
+    tr.add_argument("--iters", type=_train("iters"), default=None, help="batches per epoch (default: one pass)")
+    tr.add_argument("--seed", type=seed, default=0)
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     rp = sub.add_parser("report", help="S0-style tables (Markdown + CSV) and a Pareto plot from run folders")
@@ -143,31 +186,35 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="copy the runs' records (config, summary or metrics, rows gzip-compressed) into DEST/NAME")
     r = sub.add_parser("render", help="write PNGs of one seeded scene: labelled RGB, depth, segmentation, view")
     r.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
-    r.add_argument("--seed", type=int, default=0, help="scene seed")
+    r.add_argument("--seed", type=seed, default=0, help="scene seed")
     r.add_argument("--out", type=Path, default=Path("docs"), help="folder for the PNGs")
     r.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help="scene option")
     c = sub.add_parser("calibrate", help="calibrate a scene's camera (checkerboard + hand-eye) and print the residual")
     c.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
-    c.add_argument("--seed", type=int, default=0, help="scene seed")
-    c.add_argument("--views", type=int, default=20, help="board views")
+    c.add_argument("--seed", type=seed, default=0, help="scene seed")
+    c.add_argument("--views", type=_Number(MIN_VIEWS, MAX_VIEWS), default=20, help="board views")
     c.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help="scene option")
     gl = sub.add_parser("gallery", help="write one PNG: RGB, depth and a view of every scene")
     gl.add_argument("--out", type=Path, default=Path("docs/gallery.png"), help="PNG to write")
-    gl.add_argument("--seed", type=int, default=1, help="scene seed")
+    gl.add_argument("--seed", type=seed, default=1, help="scene seed")
     gl.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene ids (default: all)")
     b = sub.add_parser("bench", help="measure physics, rendering, IK and trial speed; write JSON + Markdown")
     b.add_argument("--out", type=Path, default=Path("bench"), help="report folder")
-    b.add_argument("--trials", type=int, default=10, help="bin-v0 trials per worker setting")
-    b.add_argument("--scene-trials", type=int, default=3, help="oracle trials per scene for seconds per trial")
+    b.add_argument("--trials", type=_Number(1, MAX_BENCH_RUNS), default=10, help="bin-v0 trials per worker setting")
+    b.add_argument("--scene-trials", type=_Number(1, MAX_BENCH_RUNS), default=3,
+                   help="oracle trials per scene for seconds per trial")
     b.add_argument("--detectors", action="store_true",
                    help="instead: size and batch-1 CPU latency of every detector variant, torch and ONNX Runtime")
-    b.add_argument("--runs", type=int, default=100, help="--detectors: timed runs per model (median reported)")
-    b.add_argument("--soak", type=int, metavar="N",
+    b.add_argument("--runs", type=_Number(1, MAX_BENCH_RUNS), default=100,
+                   help="--detectors: timed runs per model (median reported)")
+    b.add_argument("--soak", type=_Number(1, MAX_SOAK_TRIALS), metavar="N",
                    help="instead: N oracle trials across every scene with faults injected (docs/DESIGN.md, Soak)")
-    b.add_argument("--fault-rate", type=float, default=0.01, help="--soak: probability a trial's settling blows up")
-    b.add_argument("--kill-rate", type=float, default=0.002, help="--soak: probability a worker is killed after a row")
-    b.add_argument("--workers", type=int, default=2, help="--soak: worker processes (2 or more)")
-    b.add_argument("--seed", type=int, default=0, help="--soak: run seed")
+    b.add_argument("--fault-rate", type=_Number(0.0, 0.5, float), default=0.01,
+                   help="--soak: probability a trial's settling blows up")
+    b.add_argument("--kill-rate", type=_Number(0.0, 0.5, float), default=0.002,
+                   help="--soak: probability a worker is killed after a row")
+    b.add_argument("--workers", type=_Number(2, MAX_WORKERS), default=2, help="--soak: worker processes (2 or more)")
+    b.add_argument("--seed", type=seed, default=0, help="--soak: run seed")
     b.add_argument("--resume", action="store_true", help="--soak: continue the soak in --out")
     return p
 
@@ -175,7 +222,6 @@ def _build_parser() -> argparse.ArgumentParser:
 def _cmd_trials(args) -> int:
     from experiments.trials import TrialSpec, run_trials
 
-    _check_workers(args.workers)
     config = _scene_config(args)
     if args.out is None:
         import time
@@ -190,16 +236,9 @@ def _cmd_trials(args) -> int:
     return 0
 
 
-def _check_workers(workers: int) -> None:
-    limit = (os.cpu_count() or 1) * 4
-    if not 1 <= workers <= limit:
-        raise ValueError(f"--workers must be between 1 and {limit}, got {workers}")
-
-
 def _cmd_datagen(args) -> int:
     from experiments.datagen import DatagenSpec, generate
 
-    _check_workers(args.workers)
     try:
         ratios = tuple(int(x) for x in args.splits.split(":"))
     except ValueError:
@@ -247,8 +286,6 @@ def _cmd_measure(args) -> int:
 
     if args.what not in MEASURES:
         raise ValueError(f"unknown measurement {args.what!r}; valid: {', '.join(MEASURES)}")
-    if args.repeats < 1 or args.frames < 1:
-        raise ValueError("--repeats and --frames must be >= 1")
     kwargs = {"repeats": args.repeats} if args.what == "angles" else {"frames": args.frames}
     if args.what == "anchors":
         kwargs["data"] = args.data
@@ -327,11 +364,9 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from controllers.calibration import MAX_VIEWS, MIN_VIEWS, calibrate
+    from controllers.calibration import calibrate
     from sim.scene import Scene
 
-    if not MIN_VIEWS <= args.views <= MAX_VIEWS:
-        raise ValueError(f"--views must be {MIN_VIEWS}-{MAX_VIEWS}, got {args.views}")
     scene = Scene(_scene_config(args))
     result = calibrate(scene, args.seed, views=args.views)
     scene.close()
@@ -387,8 +422,6 @@ def _cmd_bench(args) -> int:
     if args.detectors:
         from experiments.detector_bench import bench_detectors
 
-        if args.runs < 1:
-            raise ValueError(f"--runs must be >= 1, got {args.runs}")
         print(bench_detectors(args.out, runs=args.runs)["markdown"])
         return 0
     if args.soak is not None:
@@ -397,10 +430,6 @@ def _cmd_bench(args) -> int:
         print(run_soak(args.out, args.soak, seed=args.seed, fault_rate=args.fault_rate, kill_rate=args.kill_rate,
                        workers=args.workers, resume=args.resume)["markdown"])
         return 0
-    if args.trials < 1:
-        raise ValueError(f"--trials must be >= 1, got {args.trials}")
-    if args.scene_trials < 1:
-        raise ValueError(f"--scene-trials must be >= 1, got {args.scene_trials}")
     report = run_bench(args.out, trials=args.trials, scene_trials=args.scene_trials)
     print(report["markdown"])
     return 0
@@ -411,7 +440,10 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(signal, "SIGPIPE"):  # `binpick ... | head` ends quietly
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     parser = _build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # a usage error (its one line is printed) or --help: the exit code, returned
+        return e.code if isinstance(e.code, int) else 2
     try:
         commands = {"trials": _cmd_trials, "datagen": _cmd_datagen, "eval": _cmd_eval, "stats": _cmd_stats,
                     "measure": _cmd_measure, "train": _cmd_train, "report": _cmd_report,

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from experiments import dataset
+from experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
 from experiments.results import check_count, check_seed, claimed, run_lock, write_fault, write_json_atomic
 from experiments.workers import run_parallel
 from sim.config import SceneConfig, scene_key
@@ -51,8 +52,7 @@ class DatagenSpec:
     def __post_init__(self) -> None:
         check_seed(self.seed)
         check_count(self.frames, "--frames", 1, MAX_FRAMES)
-        if not 1 <= self.sequence_length <= 300:
-            raise ValueError(f"sequence_length must be 1-300, got {self.sequence_length}")
+        check_count(self.sequence_length, "--sequence-length", 1, MAX_SEQUENCE_LENGTH)
         if len(self.split_ratios) != 3 or min(self.split_ratios) < 0 or sum(self.split_ratios) == 0:
             raise ValueError(f"splits must be three non-negative weights like 7:1:2, got {self.split_ratios}")
         if self.split_mode not in SPLIT_MODES:
@@ -116,7 +116,6 @@ class DatagenSpec:
         return split_scene_seed(s["seed"], s["split"], s["index"])
 
 
-MAX_FRAMES = 1_000_000  # --frames
 SPLIT_STREAMS = {"train": 1, "val": 2, "test": 3}  # four-word entropy: unlike trials' [seed, index]
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from experiments.results import write_bytes_atomic, write_json_atomic, write_text_atomic
+from experiments.results import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
 from sim.camera import Frame
 from sim.catalog import CLASS_NAMES
 from sim.labels import PartLabel
@@ -94,6 +94,18 @@ def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], seq
     write_json_atomic(root / "frames" / f"{fid}.json", record, indent=None)
 
 
+def read_image(root: Path, kind: str, fid: str, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+    """A frame's image (kind: rgb, depth or masks); a missing or damaged one is one DatasetError naming it
+    (decoded from its bytes, so OpenCV prints no warning of its own)."""
+    path = root / kind / f"{fid}.png"
+    data = np.fromfile(path, np.uint8) if path.is_file() else np.zeros(0, np.uint8)
+    img = cv2.imdecode(data, flags) if data.size else None
+    if img is None:
+        raise DatasetError(f"frame {fid}: {kind}/{fid}.png is missing or unreadable ({path}); rerun datagen with "
+                           "--resume after deleting frames/{fid}.json".replace("{fid}", fid))
+    return img
+
+
 def _imwrite(path: Path, img: np.ndarray) -> None:
     if not cv2.imwrite(str(path), img):
         raise OSError(f"could not write {path}")
@@ -109,10 +121,7 @@ def read_config(root: Path) -> dict:
     path = root / "config.json"
     if not path.is_file():
         raise DatasetError(f"{root} is not a binpick dataset (no config.json); make one with `binpick datagen`")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise DatasetError(f"{path} is corrupt: {e.msg} at line {e.lineno}") from None
+    return read_json(path, "a dataset config")
 
 
 def read_splits(root: Path) -> dict[str, list[str]]:
@@ -120,7 +129,10 @@ def read_splits(root: Path) -> dict[str, list[str]]:
     path = root / "splits.json"
     if not path.is_file():
         raise DatasetError(f"{root} has no splits.json: the dataset is unfinished; rerun datagen with --resume")
-    return json.loads(path.read_text())
+    splits = read_json(path, "a dataset's splits", hint="; rerun datagen with --resume")
+    if not all(isinstance(ids, list) and all(isinstance(i, str) for i in ids) for ids in splits.values()):
+        raise DatasetError(f"{path} is not a dataset's splits (split: list of frame ids); rerun datagen with --resume")
+    return splits
 
 
 def split_ids(root: Path, split: str) -> list[str]:
@@ -166,12 +178,10 @@ def load_frame(root: Path, fid: str, rec: dict | None = None) -> Frame:
     """A Frame read back from disk, carrying its ground-truth labels (depth in 1 mm steps); rec: its record,
     where the caller has read it already."""
     rec = read_record(root, fid) if rec is None else rec
-    rgb = cv2.imread(str(root / "rgb" / f"{fid}.png"), cv2.IMREAD_COLOR)
-    depth = cv2.imread(str(root / "depth" / f"{fid}.png"), cv2.IMREAD_UNCHANGED)
-    mask = cv2.imread(str(root / "masks" / f"{fid}.png"), cv2.IMREAD_UNCHANGED)
+    rgb = read_image(root, "rgb", fid, cv2.IMREAD_COLOR)
+    depth = read_image(root, "depth", fid)
+    mask = read_image(root, "masks", fid)
     for name, img in (("rgb", rgb), ("depth", depth), ("masks", mask)):
-        if img is None:
-            raise DatasetError(f"frame {fid}: {name}/{fid}.png is missing or unreadable")
         if img.shape[:2] != (rec["height"], rec["width"]):
             raise DatasetError(f"frame {fid}: {name} image is {img.shape[1]}x{img.shape[0]}, "
                                f"labels say {rec['width']}x{rec['height']}")
@@ -201,7 +211,7 @@ def export_coco(root: Path, split: str, ids: list[str]) -> dict:
         rec = read_record(root, fid)
         images.append({"id": image_id, "file_name": f"rgb/{fid}.png", "width": rec["width"], "height": rec["height"],
                        "frame": fid, "sequence": rec["sequence"]})
-        masks = cv2.imread(str(root / "masks" / f"{fid}.png"), cv2.IMREAD_UNCHANGED).astype(np.int32) - 1
+        masks = read_image(root, "masks", fid).astype(np.int32) - 1
         K = np.array(rec["K"])
         for lab_d in rec["labels"]:
             if lab_d["box"] is None:

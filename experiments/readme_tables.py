@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import csv
 import itertools
-import json
 from pathlib import Path
 
 from experiments.metrics import wilson_interval
 from experiments.paired import paired_comparison
 from experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
-from experiments.results import run_rows
+from experiments.results import read_json, run_rows
 
 TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold")
 
@@ -42,9 +41,13 @@ def _rate(k: int, n: int) -> str:
 def _before(path: Path | None) -> dict[tuple[str, str], str]:
     if path is None:
         return {}
-    with open(path, newline="") as f:
-        return {(r["proposer"], r["scene"]): f"{float(r['success %']):.1f}% ({r['95% CI']}%)"
-                for r in csv.DictReader(f)}
+    columns = ("proposer", "scene", "success %", "95% CI")
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        return {(r["proposer"], r["scene"]): f"{float(r['success %']):.1f}% ({r['95% CI']}%)" for r in rows}
+    except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError):
+        raise ValueError(f"--before {path} is not a report's closed_loop.csv (columns {', '.join(columns)})") from None
 
 
 def scenes(runs: list[dict], before: Path | None = None) -> str:
@@ -135,7 +138,7 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
     if table not in TABLES:
         raise ValueError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
     if table in ("detection", "threshold"):
-        evals = [json.loads((d / "metrics.json").read_text()) for d in dirs if (d / "metrics.json").is_file()]
+        evals = [read_json(d / "metrics.json", "an eval's metrics") for d in dirs if (d / "metrics.json").is_file()]
         if not evals:
             raise ValueError("none of these folders holds an eval run (metrics.json)")
         return detection(evals) if table == "detection" else markdown_table(*at_threshold_rows(evals))

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 
 from controllers.judge import Outcome
 from experiments.metrics import summarize
 from experiments.plots import plt
-from experiments.results import run_rows, write_text_atomic
+from experiments.results import read_json, run_rows, write_text_atomic
 from sim.config import SCENES
 
 REASONS = tuple(o.value for o in Outcome if not o.is_success)
@@ -39,7 +38,7 @@ def setting(run_dir: Path, scene: str) -> str:
     path = run_dir / "config.json"
     if not path.is_file() or scene not in SCENES:
         return scene
-    ran = _flat(json.loads(path.read_text()).get("scene_config", {}))
+    ran = _flat(read_json(path, "a run config").get("scene_config", {}))
     default = _flat(SCENES[scene].to_dict())
     changed = [f"{k}={','.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in ran.items()
                if k in default and default[k] != v]
@@ -52,11 +51,8 @@ NAMING = ("scene", "proposer", "seed", "proposer_label", "proposer_backend", "pr
 def trial_run(d: Path) -> dict:
     """A trial run folder's summary, computed again from its rows (attempts.jsonl or .jsonl.gz) where it has
     them; the naming (proposer label, backend, recipe) comes from its summary.json."""
-    try:
-        summary = json.loads((d / "summary.json").read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{d / 'summary.json'} is corrupt ({e.msg}); rerun the trials with --resume") from None
-    missing = [k for k in ("scene", "proposer") if k not in summary] if isinstance(summary, dict) else ["scene"]
+    summary = read_json(d / "summary.json", "a trial summary", hint="; rerun the trials with --resume")
+    missing = [k for k in ("scene", "proposer") if k not in summary]
     if missing:
         raise ValueError(f"{d / 'summary.json'} is not a trial summary (no {', '.join(missing)}); rerun the trials "
                          "with --resume")
@@ -73,10 +69,10 @@ def _load(dirs: list[Path]) -> tuple[list[dict], list[dict], list[dict]]:
         if (d / "summary.json").is_file():
             trials.append(trial_run(d))
         elif (d / "metrics.json").is_file():
-            evals.append(json.loads((d / "metrics.json").read_text()) | {"dir": str(d)})
+            evals.append(read_json(d / "metrics.json", "an eval's metrics", hint="; rerun the eval") | {"dir": str(d)})
         elif (d / "fold.json").is_file():
-            fold = json.loads((d / "fold.json").read_text())
-            train = json.loads((d / "train_config.json").read_text())
+            fold = read_json(d / "fold.json", "a cross-validation fold")
+            train = read_json(d / "train_config.json", "a training config")
             from detector.msgd.config import MSGDConfig
 
             folds.append(fold | {"dir": str(d), "label": MSGDConfig(**train["msgd"]).label,

@@ -12,9 +12,22 @@ import os
 import shutil
 from pathlib import Path
 
+from experiments.limits import MAX_SEED
 from sim.config import without_fault_events
 
-MAX_SEED = 2**32 - 1  # run seeds: 0 .. MAX_SEED (numpy's SeedSequence takes any non-negative int; one range, named)
+
+def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):
+    """A JSON file binpick wrote: its content, or one line naming the file and what is wrong (corrupt, or not
+    the `expect` type `what` is).  hint: what to do, appended."""
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path} is missing{hint}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path} is corrupt ({getattr(e, 'msg', 'not text')}){hint}") from None
+    if not isinstance(value, expect):
+        raise ValueError(f"{path} is not {what} (a JSON {expect.__name__} expected){hint}")
+    return value
 
 
 def check_seed(seed: int, what: str = "--seed") -> None:
@@ -31,22 +44,38 @@ def check_count(value: int, name: str, low: int, high: int) -> None:
 @contextlib.contextmanager
 def run_lock(out: Path):
     """Hold out/run.lock (an OS file lock, released when the process ends however it ends) while a run
-    writes into `out`; a second run on the same folder is refused with the first one's pid."""
+    writes into `out`; a second run on the same folder is refused with the first one's pid.  The lock file
+    goes when the run ends (so does `out` itself where the run made it and left it empty: a refused run
+    leaves nothing behind); a lock file left by a killed run is stale and harmless: nothing holds it."""
+    made = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     path = out / "run.lock"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
             raise ValueError(f"{out} is in use by another binpick run (pid {holder}); wait for it to end or use "
                              "another --out folder") from None
+        try:
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)  # the run before removed this file while we opened it: lock the one that is there now
+    try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield
     finally:
-        os.close(fd)  # closing releases the lock; the file stays (a stale one is harmless: nothing holds it)
+        with contextlib.suppress(OSError):
+            path.unlink()
+        os.close(fd)
+        if made:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only where empty
 
 
 _write_fault = {"at": 0, "count": 0}  # fault.enospc (tests): which write fails, and how many were made

@@ -23,12 +23,12 @@ import numpy as np
 
 from controllers.judge import Outcome
 from experiments import results
+from experiments.limits import MAX_SOAK_TRIALS, MAX_WORKERS
 from experiments.report import markdown_table
-from experiments.trials import MAX_WORKERS, TrialSpec, run_trials
+from experiments.trials import TrialSpec, run_trials
 from experiments.workers import WorkerDied
 from sim.config import SCENES, FaultConfig, scene_config
 
-MAX_SOAK_TRIALS = 1_000_000
 MONITOR_PERIOD_S = 0.5
 
 

@@ -23,6 +23,7 @@ from controllers.ik import ArmIK
 from controllers.judge import Outcome, TrialRow, intended_part
 from detector.proposer import describe, make_proposer, proposer_seed
 from experiments import results
+from experiments.limits import MAX_TRIALS, MAX_WORKERS
 from experiments.metrics import format_table, summarize
 from experiments.overlap import warn_overlap
 from experiments.video import TrialVideo
@@ -139,8 +140,6 @@ class TrialRunner:
 JITTER_FRAMES = 5  # frames at 30 Hz (the first is the one picked from) where parts move or the sensor is noisy
 JITTER_MATCH_PX = 20.0  # a later frame's candidate within this of the target's centre is its prediction
 
-MAX_TRIALS = 1_000_000  # --trials
-MAX_WORKERS = 64  # --workers
 
 _worker: TrialRunner | None = None
 _worker_error: BaseException | None = None  # why this worker could not start (raised by its first task)

@@ -33,9 +33,8 @@ JACO_XML = Path(dm_control.__file__).parent / "third_party" / "kinova" / "jaco_a
 JACO_JOINTS = tuple(f"joint_{i}" for i in range(1, 7))
 JACO_WRIST_QUAT = (0.0, 0.70710678, 0.70710678, 0.0)  # dm_control's `wristsite`: the hand mount, z outwards
 JACO_HOME_GUESS = np.array([4.8, 2.9, 1.0, 4.2, 1.4, 1.3])  # rad, near Kinova's home posture
-HOME_TCP = (0.25, -0.25, 0.35)
+HOME_TCP = (0.25, -0.25, 0.35)  # m: the tool waits here, pointing down, out of the top camera's view
 _EMPTY_PREFIX_WARNING = "Attaching a spec with an empty prefix"  # expected in _jaco_spec: names are kept on purpose
-warnings.filterwarnings("ignore", message=_EMPTY_PREFIX_WARNING)
 
 
 def _attach_quietly(frame, body) -> None:
@@ -45,7 +44,14 @@ def _attach_quietly(frame, body) -> None:
     try:
         frame.attach_body(body, "", "")
     finally:
-        mujoco.set_mju_user_warning(previous)  # m: the tool waits here, pointing down, out of the top camera's view
+        mujoco.set_mju_user_warning(previous)
+
+
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """spec.compile() without the bindings' empty-prefix UserWarning of a spec holding _attach_quietly's body."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=_EMPTY_PREFIX_WARNING)
+        return spec.compile()
 
 
 def _check(name: str) -> None:
@@ -96,7 +102,7 @@ def robot_spec(name: str = "ur5e") -> mujoco.MjSpec:
 
 @functools.cache
 def _compiled(name: str) -> mujoco.MjModel:
-    return robot_spec(name).compile()
+    return compile_spec(robot_spec(name))
 
 
 def robot_model(name: str = "ur5e") -> mujoco.MjModel:

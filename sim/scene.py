@@ -358,7 +358,7 @@ class Scene:
 
             add_board(spec, calibration_board, np.array([*self.cell.pick_centre, self.cell.floor_z]))
         self.close()
-        self.model = _compile_with_bags(spec, bags) if bags else spec.compile()
+        self.model = _compile_with_bags(spec, bags) if bags else robot.compile_spec(spec)
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         self.parts = []

@@ -25,6 +25,7 @@ from detector.msgd.data import SPLIT_BY, RectSamples, folds
 from detector.msgd.infer import predict
 from detector.msgd.loss import MSGDLoss
 from detector.msgd.model import MSGD
+from detector.training_limits import check_training_options
 from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
 from detector.weights_file import save_weights
 from experiments import dataset
@@ -55,14 +56,13 @@ class MSGDTrainConfig:
         object.__setattr__(self, "data", tuple(str(d) for d in ([self.data] if isinstance(self.data, str)
                                                                 else self.data)))
         self.model_config()
-        if self.epochs < 1 or self.iters < 1 or self.batch < 1 or self.crop < 64 or self.crop % 32:
-            raise ValueError("epochs, iters and batch must be >= 1 and crop a multiple of 32 (>= 64)")
+        check_training_options(self)
         if self.split_by not in SPLIT_BY:
             raise ValueError(f"unknown split_by {self.split_by!r}; valid: {', '.join(SPLIT_BY)}")
-        if self.folds == 1 or self.folds < 0:
-            raise ValueError(f"folds must be 0 (the datasets' splits) or >= 2, got {self.folds}")
+        if self.folds == 1:
+            raise ValueError("--folds must be 0 (the datasets' splits) or 2 or more, got 1")
         if self.folds and not 0 <= self.fold < self.folds:
-            raise ValueError(f"fold must be in 0 .. {self.folds - 1}, got {self.fold}")
+            raise ValueError(f"--fold must be 0-{self.folds - 1} (--folds {self.folds}), got {self.fold}")
 
     def model_config(self) -> MSGDConfig:
         valid = {f.name for f in dataclasses.fields(MSGDConfig)}

@@ -158,4 +158,7 @@ class ModelConfig:
     def from_name(cls, name: str, **kw) -> ModelConfig:
         """"yolov8-n" -> variant yolov8, scale n (the name is parsed, never a file name)."""
         variant, _, scale = name.rpartition("-")
+        if variant not in VARIANTS or scale not in SCALES:
+            valid = ", ".join(f"{v}-{s}" for v in VARIANTS for s in SCALES)
+            raise ValueError(f"unknown model {name!r}; valid: {valid}, msgd")
         return cls(variant=variant, scale=scale, **kw)

@@ -58,6 +58,10 @@ class YOLOProposer:
                  grasp: str = "mask", min_confidence: float = MIN_CONFIDENCE) -> None:
         if grasp not in GRASP_STAGES:
             raise ValueError(f"unknown grasp stage {grasp!r}; valid: {', '.join(GRASP_STAGES)}")
+        if not 0 <= conf < 1:
+            raise ValueError(f"conf must be in [0, 1), got {conf}")
+        if not 0 < iou <= 1:
+            raise ValueError(f"iou must be in (0, 1], got {iou}")
         if not 0 <= min_confidence < 1:
             raise ValueError(f"min_confidence must be in [0, 1), got {min_confidence}")
         self.grasp, self.min_confidence = grasp, min_confidence

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import torch
 
+from detector.training_limits import check_training_options
 from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
 from detector.weights_file import save_weights
 from detector.yolo.config import ModelConfig, SOEConfig
@@ -56,12 +57,9 @@ class TrainConfig:
         object.__setattr__(self, "data", tuple(str(d) for d in ([self.data] if isinstance(self.data, str)
                                                                 else self.data)))
         self.model_config(num_classes=1)
-        if self.epochs < 1 or self.batch < 1 or self.crop < 64 or self.crop % 32:
-            raise ValueError("epochs and batch must be >= 1 and crop a multiple of 32 (>= 64)")
-        if self.iters is not None and self.iters < 1:
-            raise ValueError(f"--iters must be >= 1 batches per epoch (or left out: one pass), got {self.iters}")
-        if not 0 <= 2 * self.pairs <= self.batch:
-            raise ValueError(f"pairs must be 0 .. batch / 2, got {self.pairs}")
+        check_training_options(self)
+        if 2 * self.pairs > self.batch:
+            raise ValueError(f"--pairs must be 0 .. --batch / 2, got {self.pairs}")
 
     def model_config(self, **kw) -> ModelConfig:
         """The model this run trains; a bad soe option names the valid ones."""
