@@ -4,7 +4,6 @@ import json
 
 import pytest
 
-from experiments.cli import main
 from experiments.soak import run_soak
 
 
@@ -25,13 +24,10 @@ def test_soak_survives_blowups_and_killed_workers(tmp_path):
     assert again["rows"] == 8 and again["scenes"] == summary["scenes"]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--soak", "0"], "--soak must be 1-1,000,000, got 0"),
-    (["--soak", "5", "--workers", "1"], "--workers must be 2-64, got 1"),
-    (["--soak", "5", "--fault-rate", "nan"], "--fault-rate must be a probability in [0, 0.5], got nan"),
-    (["--soak", "5", "--kill-rate", "0.9"], "--kill-rate must be a probability in [0, 0.5], got 0.9"),
-])
-def test_soak_bad_options(tmp_path, capsys, argv, message):
-    assert main(["bench", *argv, "--out", str(tmp_path / "s")]) == 2
-    assert capsys.readouterr().err.strip() == f"binpick: error: {message}"
-    assert not (tmp_path / "s" / "config.json").exists()
+def test_soak_refuses_what_it_cannot_do_before_any_work(tmp_path):
+    """The command line refuses these while parsing (tests/test_bad_input.py); Python callers get the same."""
+    for kwargs, message in (({"workers": 1}, "--workers must be 2-64"), ({"fault_rate": float("nan")}, "--fault-rate"),
+                            ({"kill_rate": 0.9}, "--kill-rate must be a probability in")):
+        with pytest.raises(ValueError, match=message):
+            run_soak(tmp_path / "s", 5, progress=False, **kwargs)
+        assert not (tmp_path / "s").exists()

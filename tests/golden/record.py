@@ -1,0 +1,44 @@
+"""Record the golden rows (issue 16: the behaviour a refactor must keep): the first 20 oracle trials of every
+scene and the first 10 soe-yolov8-n trials on bin-dense-v0, run seed 0, one worker, timings left out.
+
+    python tests/golden/record.py        # writes tests/golden/rows.jsonl.gz
+
+tests/test_golden_rows.py reruns some of them (all of them with -m slow) and compares field by field."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE.parent.parent))
+
+from controllers.judge import TrialRow  # noqa: E402
+from experiments.trials import TrialRunner, TrialSpec  # noqa: E402
+from sim.config import SCENES, scene_config  # noqa: E402
+
+GOLDEN = HERE / "rows.jsonl.gz"
+RUNS = [(scene, "oracle", 20) for scene in SCENES] + [("bin-dense-v0", "soe-yolov8-n", 10)]
+
+
+def golden_spec(scene: str, proposer: str) -> TrialSpec:
+    return TrialSpec(scene=scene, scene_config=scene_config(scene), proposer=proposer, seed=0)
+
+
+def main() -> None:
+    rows = []
+    for scene, proposer, n in RUNS:
+        runner = TrialRunner(golden_spec(scene, proposer))
+        rows += [TrialRow.comparable(runner.run(i)) for i in tqdm(range(n), desc=f"{scene} / {proposer}")]
+        runner.close()
+    data = "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows).encode()
+    GOLDEN.write_bytes(gzip.compress(data, compresslevel=9, mtime=0))
+    print(f"wrote {len(rows)} rows to {GOLDEN}")
+
+
+if __name__ == "__main__":
+    main()
