@@ -18,13 +18,11 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from controllers.ik import ArmIK, rotation_angle, tool_down_pose
-from sim.calibration_board import GRIPPER_OFFSET, corner_points, pattern_size
+from controllers.ik import ArmIK
+from sim.calibration_board import GRIPPER_OFFSET, MIN_VIEWS, corner_points, pattern_size
 from sim.camera import camera_pose_from_mujoco, project
+from sim.poses import rotation_angle, tool_down_pose
 from sim.scene import WRIST_CAMERA, Scene
-
-MIN_VIEWS = 6
-MAX_VIEWS = 200  # --views: more adds nothing to a checkerboard calibration but minutes
 
 
 @dataclass(frozen=True)

@@ -20,11 +20,12 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from controllers.ik import ArmIK, rotation_angle, tool_down_pose
+from controllers.ik import ArmIK
 from controllers.judge import RISE_M, Attempt, Failure, Outcome, Phase, judge_lift
 from detector.candidates import GraspPose
 from sim import robot
 from sim.errors import SimulationInvalid
+from sim.poses import rotation_angle, tool_down_pose
 from sim.scene import Scene, check_simulation
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped

@@ -13,13 +13,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from controllers.ik import tool_down_pose
 from detector.candidates import GraspCandidate, GraspPose
 from detector.classical.suction import suction_pose
 from detector.footprint import column_tops
 from sim.camera import backproject, horizontal_axis
 from sim.errors import NoDepthError
 from sim.observation import Observation
+from sim.poses import tool_down_pose
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 

@@ -54,7 +54,7 @@ def write_training_log(out: Path, history: list[dict], losses: tuple[str, ...], 
         w = csv.DictWriter(f, fieldnames=list(history[0]))
         w.writeheader()
         w.writerows(history)
-    from experiments.plots import plt
+    from detector.plots import plt
 
     epochs = [h["epoch"] for h in history]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)

@@ -15,10 +15,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from controllers.ik import ArmIK, tool_down_pose
-from experiments.results import write_json_atomic, write_text_atomic
+from controllers.ik import ArmIK
+from controllers.start_pose import make_scene
 from experiments.trials import TrialRunner, TrialSpec, run_trials
 from sim.config import SCENES, scene_config
+from sim.files import write_json_atomic, write_text_atomic
+from sim.poses import tool_down_pose
 from sim.robot import HOME_QPOS
 from sim.scene import TOP_CAMERA, Scene
 
@@ -100,7 +102,7 @@ def bench_scenes(trials: int, scene_ids=None) -> dict:
     per oracle trial (one worker)."""
     out = {}
     for scene_id in scene_ids or SCENES:
-        scene = Scene(scene_config(scene_id))
+        scene = make_scene(scene_config(scene_id))
         scene.reset(0)
         out[f"{scene_id}.physics_realtime_factor"] = bench_physics(scene, steps=1000)["physics_realtime_factor"]
         scene.close()
@@ -116,7 +118,7 @@ def bench_scenes(trials: int, scene_ids=None) -> dict:
 
 def run_bench(out: Path, trials: int = 10, scene_trials: int = 3) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    scene = Scene(scene_config("bin-v0"))
+    scene = make_scene(scene_config("bin-v0"))
     scene.reset(0)
     report = {"machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                           "mujoco": mujoco.__version__, "image": f"{scene.config.width}x{scene.config.height}"}}

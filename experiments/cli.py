@@ -77,7 +77,6 @@ def _bool_or_number(name: str, value: str, flag: str = "--soe-set") -> bool | in
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    from controllers.calibration import MAX_VIEWS, MIN_VIEWS
     from detector.proposer import PROPOSERS
     from detector.training_limits import TRAINING_LIMITS
     from experiments.limits import (
@@ -90,6 +89,7 @@ def _build_parser() -> argparse.ArgumentParser:
         MAX_TRIALS,
         MAX_WORKERS,
     )
+    from sim.calibration_board import MAX_VIEWS, MIN_VIEWS
     from sim.config import SCENES
 
     seed = _Number(0, MAX_SEED)
@@ -299,8 +299,8 @@ def _cmd_measure(args) -> int:
 
 
 def _cmd_train(args) -> int:
+    from detector import dataset
     from detector.yolo.train import TrainConfig, train
-    from experiments import dataset
 
     if args.model == "msgd":
         return _train_msgd(args)
@@ -320,8 +320,8 @@ def _cmd_train(args) -> int:
 
 
 def _train_msgd(args) -> int:
+    from detector import dataset
     from detector.msgd.train import MSGDTrainConfig, train_msgd
-    from experiments import dataset
 
     if args.soe_sets:
         raise ValueError("--soe-set belongs to --model soe-yolov8-n|s")
@@ -365,9 +365,9 @@ def _cmd_report(args) -> int:
 
 def _cmd_calibrate(args) -> int:
     from controllers.calibration import calibrate
-    from sim.scene import Scene
+    from controllers.start_pose import make_scene
 
-    scene = Scene(_scene_config(args))
+    scene = make_scene(_scene_config(args))
     result = calibrate(scene, args.seed, views=args.views)
     scene.close()
     print(f"{args.scene} {scene.camera} camera, seed {args.seed}: {result.views} views, reprojection "
@@ -394,12 +394,13 @@ def _cmd_gallery(args) -> int:
 
 
 def _cmd_render(args) -> int:
+    from controllers.start_pose import make_scene
     from experiments.pictures import contact_sheet, depth_image, observe_labelled, segmentation_image, write_png
-    from sim.scene import VIEW_CAMERA, Scene
+    from sim.scene import VIEW_CAMERA
 
     config = _scene_config(args)
     args.out.mkdir(parents=True, exist_ok=True)
-    scene = Scene(config)
+    scene = make_scene(config)
     try:
         scene.reset(args.seed)
         frame, labelled = observe_labelled(scene)

@@ -21,14 +21,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from experiments import dataset
+from controllers.start_pose import make_scene
+from detector import dataset
 from experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
-from experiments.results import check_count, check_seed, claimed, run_lock, write_fault, write_json_atomic
+from experiments.results import check_count, check_seed, claimed, run_lock
 from experiments.workers import run_parallel
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
+from sim.files import write_fault, write_json_atomic
 from sim.labels import ground_truth
-from sim.scene import Scene
 
 FRAME_DT = 1.0 / 30.0
 SPLIT_MODES = ("sequence", "object")
@@ -132,7 +133,7 @@ class _SequenceWriter:
         self.splits = spec.sequence_splits()
         self.split_types = spec.split_part_types()
         # One scene (and renderer) per distinct part-type set: a single one unless the split is object-wise.
-        self.scenes = {t: Scene(spec.scene_config.replace(part_types=t)) for t in set(self.split_types.values())}
+        self.scenes = {t: make_scene(spec.scene_config.replace(part_types=t)) for t in set(self.split_types.values())}
 
     def write(self, sequence: int) -> int:
         split = self.splits[sequence]

@@ -15,7 +15,7 @@ from detector.msgd.model import MSGD
 from detector.yolo.config import ModelConfig, SOEConfig
 from detector.yolo.model import Detector
 from detector.yolo.profile import profile
-from experiments.results import write_json_atomic, write_text_atomic
+from sim.files import write_json_atomic, write_text_atomic
 
 NUM_CLASSES = 9  # the S0 small-part classes
 

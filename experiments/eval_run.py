@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
+from detector import dataset, evaluation, plots
 from detector.proposer import describe, make_proposer, propose
-from experiments import dataset, evaluation, pictures, plots
+from experiments import pictures
 from experiments.overlap import warn_overlap
-from experiments.results import write_json_atomic, write_text_atomic
 from sim.cells.base import TOP_CAMERA
+from sim.files import write_json_atomic, write_text_atomic
 from sim.observation import Truth, observation_of
 
 EXAMPLES = 4  # frames drawn with their proposals in examples.png

@@ -10,13 +10,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from controllers.start_pose import make_scene
 from detector.classical.angle import canny_angle, foreground_mask, pca_angle
 from detector.classical.box_segment import box_mask, mask_iou
 from detector.classical.depth_repair import repair_depth
-from experiments.evaluation import angle_difference
+from detector.evaluation import angle_difference
 from sim.config import SceneConfig
 from sim.labels import ground_truth
-from sim.scene import Scene
 
 ANGLES_DEG = (45, 90, 135, 180)
 
@@ -29,7 +29,7 @@ def _padded(box, pad: int, shape) -> tuple[int, int, int, int]:
 
 def measure_angles(part_type: str = "screw_M5x20", repeats: int = 30, seed: int = 0) -> dict:
     """Image axis-angle error of PCA and Canny for a part laid at each test angle."""
-    scene = Scene(SceneConfig(parts=1, part_types=(part_type,)))
+    scene = make_scene(SceneConfig(parts=1, part_types=(part_type,)))
     rng = np.random.default_rng(seed)
     out = {"part_type": part_type, "repeats": repeats, "by_angle": {}}
     try:
@@ -56,7 +56,7 @@ def measure_angles(part_type: str = "screw_M5x20", repeats: int = 30, seed: int 
 
 
 def _scenes(frames: int, seed: int, parts: int):
-    scene = Scene(SceneConfig(parts=parts))
+    scene = make_scene(SceneConfig(parts=parts))
     try:
         for k in range(frames):
             scene.reset(int(np.random.SeedSequence([seed, k]).generate_state(1)[0]))
@@ -117,11 +117,11 @@ def measure_anchor_matching(data, frames: int = 10, seed: int = 0) -> dict:
 
     import torch
 
+    from detector import dataset
     from detector.msgd.anchors import matching_table
     from detector.msgd.config import MSGDConfig
     from detector.msgd.data import frame_rects
     from detector.msgd.model import MSGD
-    from experiments import dataset
 
     if data is None:
         raise ValueError("measure anchors needs --data DIR (a `binpick datagen` dataset)")

@@ -1,6 +1,6 @@
 """Held-out or not: do a run's test scenes overlap the scenes a learned proposer was trained on?
 
-A weights file records its training scenes (experiments.dataset.training_record: scene key -> seeds);
+A weights file records its training scenes (detector.dataset.training_record: scene key -> seeds);
 a trial run's scenes are its trial seeds in its scene config, an eval's those its frames record.
 """
 

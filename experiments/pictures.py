@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from controllers.start_pose import make_scene
 from sim.camera import Frame
 from sim.labels import PartLabel
 
@@ -118,11 +119,11 @@ def observe_labelled(scene) -> tuple[Frame, np.ndarray]:
 def scene_gallery(scene_ids: list[str], seed: int) -> np.ndarray:
     """One row per scene: the scene camera's RGB (labelled, with the oracle's grasp), its depth, the view."""
     from sim.config import scene_config
-    from sim.scene import VIEW_CAMERA, Scene
+    from sim.scene import VIEW_CAMERA
 
     images, titles = [], []
     for scene_id in scene_ids:
-        scene = Scene(scene_config(scene_id))
+        scene = make_scene(scene_config(scene_id))
         scene.reset(seed)
         frame, labelled = observe_labelled(scene)
         images += [labelled, depth_image(frame.depth), scene.renderer.rgb(VIEW_CAMERA)]

@@ -27,7 +27,8 @@ from pathlib import Path
 from experiments.metrics import wilson_interval
 from experiments.paired import paired_comparison
 from experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
-from experiments.results import read_json, run_rows
+from experiments.results import run_rows
+from sim.files import read_json
 
 TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold")
 

@@ -15,10 +15,11 @@ import io
 from pathlib import Path
 
 from controllers.judge import Outcome
+from detector.plots import plt
 from experiments.metrics import summarize
-from experiments.plots import plt
-from experiments.results import read_json, run_rows, write_text_atomic
+from experiments.results import run_rows
 from sim.config import SCENES
+from sim.files import read_json, write_text_atomic
 
 REASONS = tuple(o.value for o in Outcome if not o.is_success)
 

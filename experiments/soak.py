@@ -27,6 +27,7 @@ from experiments.limits import MAX_SOAK_TRIALS, MAX_WORKERS
 from experiments.report import markdown_table
 from experiments.trials import TrialSpec, run_trials
 from experiments.workers import WorkerDied
+from sim import files
 from sim.config import SCENES, FaultConfig, scene_config
 
 MONITOR_PERIOD_S = 0.5
@@ -143,7 +144,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
     events = out / "events.jsonl"
     with results.run_lock(out), results.claimed(out, config, resume, "soak", events.exists):
         specs = soak_specs(trials, seed, fault_rate, tuple(scene_ids))
-        segment = sum(1 for e in results.read_rows(events) if e.get("kind") == "segment")
+        segment = sum(1 for e in files.read_rows(events) if e.get("kind") == "segment")
         for spec, n in specs:
             run_dir = out / "runs" / spec.scene
             while True:
@@ -163,7 +164,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
                 killed = bool(monitor.kills)
                 crash = None if error is None or (isinstance(error, WorkerDied) and killed) else \
                     f"{type(error).__name__}: {error}"
-                results.append_row(events, {"kind": "segment", "segment": segment, "scene": spec.scene,
+                files.append_row(events, {"kind": "segment", "segment": segment, "scene": spec.scene,
                                             "commit": _commit(), "wall_s": time.time() - t0,
                                             "rows_before": monitor.start_rows, "rows_after": monitor._rows(),
                                             "kills": monitor.kills, "crash": crash,
@@ -176,7 +177,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
 
 def write_soak_report(out: Path, specs: list[tuple[TrialSpec, int]], kill_rate: float, workers: int) -> dict:
     """soak.json / soak.md from the run folders' rows and events.jsonl."""
-    events = [e for e in results.read_rows(out / "events.jsonl") if e.get("kind") == "segment"]
+    events = [e for e in files.read_rows(out / "events.jsonl") if e.get("kind") == "segment"]
     table, totals = [], dict(trials=0, rows=0, lost=0, duplicated=0, injected=0, sim_invalid=0,
                              uninjected_invalid=0, missed_faults=0, kills=0, crashes=0)
     memory_rows = []
@@ -208,7 +209,7 @@ def write_soak_report(out: Path, specs: list[tuple[TrialSpec, int]], kill_rate: 
                    commits=sorted({e["commit"] for e in events}),
                    memory_growth_mb_max=max((m["last_mb"] - m["first_mb"] for m in memory_rows), default=float("nan")),
                    longest_worker=longest, memory=memory_rows)
-    results.write_json_atomic(out / "soak.json", summary)
+    files.write_json_atomic(out / "soak.json", summary)
     cols = ["scene", "trials", "rows", "lost", "duplicated", "injected", "sim_invalid", "uninjected_invalid",
             "missed_faults", "kills", "crashes", "success", "seconds_per_trial"]
     body = [[r[c] if not isinstance(r[c], float) else f"{r[c]:.3f}" for c in cols] for r in table]
@@ -221,5 +222,5 @@ def write_soak_report(out: Path, specs: list[tuple[TrialSpec, int]], kill_rate: 
                      f"(max {longest['max_mb']:.0f} MB).")
     lines.append(f"Crashes: {totals['crashes']}" + "".join(f"\n- {m}" for m in summary["crash_messages"]))
     summary["markdown"] = "\n".join(lines) + "\n"
-    results.write_text_atomic(out / "soak.md", summary["markdown"])
+    files.write_text_atomic(out / "soak.md", summary["markdown"])
     return summary

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import dataset
-from experiments.plots import plt
-from experiments.results import write_json_atomic
+from detector import dataset
+from detector.plots import plt
 from sim.catalog import CLASS_NAMES
+from sim.files import write_json_atomic
 from sim.labels import SMALL_AREA_RATIO
 
 

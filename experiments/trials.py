@@ -21,6 +21,7 @@ from controllers.calibration import calibrate
 from controllers.executor import GraspExecutor
 from controllers.ik import ArmIK
 from controllers.judge import Outcome, TrialRow, intended_part
+from controllers.start_pose import make_scene
 from detector.proposer import describe, make_proposer, proposer_seed
 from experiments import results
 from experiments.limits import MAX_TRIALS, MAX_WORKERS
@@ -28,6 +29,7 @@ from experiments.metrics import format_table, summarize
 from experiments.overlap import warn_overlap
 from experiments.video import TrialVideo
 from experiments.workers import run_parallel
+from sim import files
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.scene import Scene
@@ -62,7 +64,7 @@ class TrialRunner:
 
     def __init__(self, spec: TrialSpec) -> None:
         self.spec = spec
-        self.scene = Scene(spec.scene_config)
+        self.scene = make_scene(spec.scene_config)
         self.ik = ArmIK(robot=spec.scene_config.robot)
         self.proposer = make_proposer(spec.proposer, **spec.proposer_args)
 
@@ -191,7 +193,7 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
     rows = out / "attempts.jsonl"
     with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
                                                 lambda: rows.exists() and rows.stat().st_size > 0), \
-            results.write_fault(spec.scene_config.fault.enospc):
+            files.write_fault(spec.scene_config.fault.enospc):
         return _run_locked(spec, trials, out, workers, progress, video)
 
 
@@ -212,14 +214,14 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
             runner = TrialRunner(spec)
             try:
                 for i in todo:
-                    results.append_row(rows_path, runner.run(i, _video_path(video_dir, video, i)))
+                    files.append_row(rows_path, runner.run(i, _video_path(video_dir, video, i)))
                     if bar:
                         bar.update(1)
             finally:
                 runner.close()
         elif todo:
             for row in run_parallel(_run_in_worker, todo, workers, _init_worker, (spec, video_dir, video), "trial"):
-                results.append_row(rows_path, row)
+                files.append_row(rows_path, row)
                 if bar:
                     bar.update(1)
     finally:
@@ -233,8 +235,8 @@ def write_summary(out: Path, spec: TrialSpec, trials: int) -> dict:
     summary = summarize(rows)
     summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed,
                    **describe(make_proposer(spec.proposer, **spec.proposer_args)))
-    results.write_json_atomic(out / "summary.json", summary)
+    files.write_json_atomic(out / "summary.json", summary)
     table = format_table(summary, f"{spec.scene} / {spec.proposer} (seed {spec.seed})")
-    results.write_text_atomic(out / "summary.md", table)
+    files.write_text_atomic(out / "summary.md", table)
     summary["table"] = table
     return summary

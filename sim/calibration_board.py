@@ -8,6 +8,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+MIN_VIEWS = 6  # board views a calibration needs
+MAX_VIEWS = 200  # --views: more adds nothing to a checkerboard calibration but minutes
+
 BOARD_BODY = "calibration_board"
 BOARD_SQUARES = (9, 6)
 SQUARE_M = {"gripper": 0.015, "table": 0.025}  # m: the table board fills more of a wide wrist view

@@ -119,24 +119,6 @@ HOME_QPOS = _ur5e_home()
 """UR5e joint angles (rad) of the `home` keyframe: tool down, out of the top camera's view."""
 
 
-@functools.cache
-def _home(name: str) -> tuple[float, ...]:
-    if name == "ur5e":
-        return tuple(HOME_QPOS)
-    from controllers.ik import ArmIK, tool_down_pose
-
-    res = ArmIK(robot=name).solve(tool_down_pose(np.array(HOME_TCP), 0.0), JACO_HOME_GUESS)
-    if not res.converged:
-        raise RuntimeError(f"no IK solution for the {name} home pose")
-    return tuple(res.q)
-
-
-def home_qpos(name: str = "ur5e") -> np.ndarray:
-    """Arm joint angles (rad) with the tool pointing down at HOME_TCP."""
-    _check(name)
-    return np.array(_home(name))
-
-
 def robot_body_ids(model: mujoco.MjModel) -> np.ndarray:
     """Ids of every body in the robot's subtree (base included)."""
     root = model.body(ROBOT_ROOT_BODY).id

@@ -19,6 +19,7 @@ from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE, TOP_CAMERA
 from sim.config import SceneConfig
 from sim.errors import SimulationInvalid
 from sim.parts import PartType
+from sim.poses import tool_down_pose
 
 VIEW_CAMERA = "view"
 WRIST_CAMERA = "wrist"
@@ -30,7 +31,6 @@ SUCTION_SITE = "suction_tip"
 FLEX_NODE_SUFFIXES = tuple(f"{a}_{b}_{c}" for a in (0, 1) for b in (0, 1) for c in (0, 1))
 SETTLE_REDRAWS = 3  # a scene that blows up while settling is drawn again this many times (datagen, gym reset)
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
-_START_POSES: dict[tuple, np.ndarray] = {}  # start joint angles by TCP position (IK solved once)
 
 
 @dataclass(frozen=True)
@@ -238,11 +238,23 @@ def _add_clutter(spec: mujoco.MjSpec, index: int, rng: np.random.Generator) -> t
     return kind, radius
 
 
+def start_tcp(config: SceneConfig, cell) -> np.ndarray | None:
+    """Where the tool centre starts (world m, tool pointing down): above the pick area with the wrist camera
+    over its centre, the workcell's ready position, or None (the arm's home pose)."""
+    if config.camera_mount == "wrist":  # the camera, not the TCP, above the pick area
+        offset = tool_down_pose(np.zeros(3), 0.0)[:3, :3] @ np.array(WRIST_CAMERA_POS)
+        return np.array([*(cell.pick_centre - offset[:2]), OBSERVE_HEIGHT])
+    return None if cell.ready_tcp is None else np.array(cell.ready_tcp, dtype=float)
+
+
 class Scene:
     """A seeded scene.  `reset(seed)` rebuilds, drops and settles the parts."""
 
-    def __init__(self, config: SceneConfig) -> None:
+    def __init__(self, config: SceneConfig, start_qpos: np.ndarray | None = None) -> None:
+        """start_qpos: the arm's joint angles at the start of every build (rad; controllers.start_pose solves
+        them); None: home, for a UR5e that starts there."""
         self.config = config
+        self.given_start_qpos = None if start_qpos is None else np.array(start_qpos, dtype=float)
         self.cell = make_workcell(config)
         self.camera = WRIST_CAMERA if config.camera_mount == "wrist" else TOP_CAMERA
         self.tool = part_type(config.part_types[0]).tool  # one tool per scene (the config checks it)
@@ -396,30 +408,15 @@ class Scene:
         self.draws = draws
 
     def _start_qpos(self) -> np.ndarray:
-        """Where the arm starts: the eye-in-hand observation pose above the pick area, the workcell's
-        ready pose, or home."""
-        from controllers.ik import tool_down_pose
-
-        home = robot.home_qpos(self.config.robot)
-        if self.config.camera_mount == "wrist":  # the camera, not the TCP, above the pick area
-            R_world_tool = tool_down_pose(np.zeros(3), 0.0)[:3, :3]
-            offset = R_world_tool @ np.array(WRIST_CAMERA_POS)
-            position = np.array([*(self.cell.pick_centre - offset[:2]), OBSERVE_HEIGHT])
-        elif self.cell.ready_tcp is not None:
-            position = np.array(self.cell.ready_tcp)
-        else:
-            return home
-        key = (self.config.robot, *np.round(position, 6))
-        if key not in _START_POSES:
-            from controllers.ik import ArmIK
-
-            res = ArmIK(robot=self.config.robot).solve(tool_down_pose(position, 0.0), home)
-            if not res.converged:
-                raise ValueError(f"robot {self.config.robot} cannot reach the start pose of the {self.config.workcell} "
-                                 f"cell ({np.round(position, 3).tolist()} m; camera_mount={self.config.camera_mount})"
-                                 "; use another robot or camera_mount")
-            _START_POSES[key] = res.q
-        return _START_POSES[key].copy()
+        """The arm's start pose: the one handed to the constructor, else home (the UR5e's keyframe) where
+        the config starts there.  Any other start is solved by IK in controllers (make_scene)."""
+        if self.given_start_qpos is not None:
+            return self.given_start_qpos.copy()
+        if self.config.robot == "ur5e" and start_tcp(self.config, self.cell) is None:
+            return robot.HOME_QPOS.copy()
+        raise ValueError(f"the arm's start pose of this config (robot={self.config.robot}, camera_mount="
+                         f"{self.config.camera_mount}, {self.config.workcell} cell) is solved by IK: build the scene "
+                         "with controllers.start_pose.make_scene(config)")
 
     def _set_free_pose(self, body_id: int, pos: np.ndarray, quat: np.ndarray) -> None:
         m, d = self.model, self.data

@@ -4,15 +4,15 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
+from controllers.start_pose import make_scene
 from sim.config import SENSOR_PRESETS, SceneConfig  # noqa: E402
-from sim.scene import Scene  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def settled_scene():
     """bin-v0 with the default config but an ideal sensor (exact depth: geometry tests), seed 3, settled
     (shared: tests must not step it)."""
-    scene = Scene(SceneConfig(sensor=SENSOR_PRESETS["ideal"]))
+    scene = make_scene(SceneConfig(sensor=SENSOR_PRESETS["ideal"]))
     scene.reset(3)
     yield scene
     scene.close()

@@ -5,8 +5,8 @@ import dataclasses
 import pytest
 
 from controllers.calibration import calibrate
+from controllers.start_pose import make_scene
 from sim.config import RandomizationConfig, scene_config
-from sim.scene import Scene
 
 
 @pytest.mark.parametrize("scene_id, randomize", [
@@ -14,7 +14,7 @@ from sim.scene import Scene
     ("household-v0", RandomizationConfig()),  # eye-in-hand
 ])
 def test_calibration_recovers_the_camera_pose(scene_id, randomize):
-    scene = Scene(dataclasses.replace(scene_config(scene_id), randomize=randomize))
+    scene = make_scene(dataclasses.replace(scene_config(scene_id), randomize=randomize))
     result = calibrate(scene, seed=3)
     scene.close()
     assert result.views >= 12

@@ -7,7 +7,7 @@ from detector.classical.aspect import aspect_ratio_angle
 from detector.classical.box_segment import box_mask, mask_iou
 from detector.classical.depth_repair import repair_depth
 from detector.classical.suction import pick_order, rotation_between, suction_pose
-from experiments.evaluation import angle_difference
+from detector.evaluation import angle_difference
 from sim.camera import intrinsics_from_fovy, project
 from sim.labels import ground_truth
 from sim.scene import TOP_CAMERA

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from experiments import dataset
+from detector import dataset
 from experiments.cli import main
 from experiments.datagen import DatagenSpec, generate
 from sim.catalog import CLASS_NAMES

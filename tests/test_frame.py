@@ -1,5 +1,6 @@
 import numpy as np
 
+from controllers.start_pose import make_scene
 from sim.camera import backproject, project
 from sim.labels import ground_truth
 from sim.scene import TOP_CAMERA
@@ -52,11 +53,10 @@ def test_projected_part_points_land_on_that_part(settled_scene):
 
 def test_light_changes_the_image_not_the_labels():
     from sim.config import SceneConfig
-    from sim.scene import Scene
 
     means = []
     for light in (1.0, 0.4):
-        scene = Scene(SceneConfig(parts=3, light=light, width=160, height=120))
+        scene = make_scene(SceneConfig(parts=3, light=light, width=160, height=120))
         scene.reset(1)
         f = scene.observe(TOP_CAMERA)
         means.append((f.rgb.mean(), f.seg.copy()))

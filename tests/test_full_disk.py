@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from controllers.judge import TrialRow
-from experiments import results
 from experiments.cli import main
+from sim import files
 
 DATAGEN = ["datagen", "--frames", "4", "--seed", "5", "--set", "parts=2", "--set", "width=160", "--set", "height=120",
            "--no-progress"]
@@ -24,7 +24,7 @@ def _files(root: Path) -> dict[str, bytes]:
 def whole(tmp_path_factory):
     """An uninterrupted dataset and the number of writes it took."""
     root = tmp_path_factory.mktemp("disk") / "whole"
-    with results.write_fault(10**9) as counter:
+    with files.write_fault(10**9) as counter:
         assert main([*DATAGEN, "--out", str(root)]) == 0
         writes = counter["count"]
     return root, writes

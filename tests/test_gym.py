@@ -45,9 +45,9 @@ def test_same_seed_same_rollout():
 def test_reset_draws_again_where_settling_blows_up():
     import pytest
 
+    from experiments.gym_env import BinPickEnv
     from sim.config import FaultConfig, SceneConfig
     from sim.errors import SimulationInvalid
-    from sim.gym_env import BinPickEnv
 
     faulty = SceneConfig(fault=FaultConfig(settle_blowup=0.5), **SMALL)
     env = BinPickEnv("bin-v0", config=faulty)

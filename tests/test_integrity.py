@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import sim  # noqa: F401  (registers the gym ids)
+from controllers.start_pose import make_scene
 from detector.proposer import PROPOSERS, is_privileged, make_proposer, propose
 from experiments.trials import TrialRunner, TrialSpec
 from sim.config import SceneConfig, scene_config
 from sim.errors import TruthAccessError
 from sim.observation import Observation, capture
-from sim.scene import Scene
 
 HOME = {"csam-yolo": "bits-v0", "yolox-shrink": "household-v0", "yolox": "household-v0", "bag-suction": "bags-v0"}
 SENSOR_ONLY = [name for name in PROPOSERS if not is_privileged(make_proposer(name))]
@@ -34,7 +34,7 @@ def test_only_the_oracle_is_privileged_and_no_option_makes_another():
 @pytest.mark.parametrize("name", SENSOR_ONLY)
 def test_sealed_truth_leaves_every_sensor_only_proposer_unchanged(name):
     """The scene sealed (any access raises) gives the very candidates the proposer gives unsealed."""
-    scene = Scene(scene_config(HOME.get(name, "bin-v0")))
+    scene = make_scene(scene_config(HOME.get(name, "bin-v0")))
     try:
         scene.reset(0)
         obs, truth, _ = capture(scene)
@@ -65,7 +65,7 @@ class _Peeker:
 
 
 def test_reaching_for_the_scene_names_the_proposer_and_what_it_touched():
-    scene = Scene(SceneConfig(parts=2, width=160, height=120))
+    scene = make_scene(SceneConfig(parts=2, width=160, height=120))
     try:
         scene.reset(0)
         obs, truth, _ = capture(scene)

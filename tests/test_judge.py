@@ -12,8 +12,9 @@ import pytest
 
 from controllers.attempt import Perception, act, perceive
 from controllers.executor import ExecutorConfig, GraspExecutor
-from controllers.ik import ArmIK, tool_down_pose
+from controllers.ik import ArmIK
 from controllers.judge import Outcome, TrialRow
+from controllers.start_pose import make_scene
 from detector.candidates import GraspCandidate, GraspPose
 from detector.oracle import OracleProposer
 from sim.camera import project
@@ -22,13 +23,14 @@ from sim.cells.base import PlaceTarget
 from sim.config import SENSOR_PRESETS, scene_config
 from sim.errors import SimulationInvalid
 from sim.observation import capture
+from sim.poses import tool_down_pose
 from sim.scene import Scene
 
 IDEAL = SENSOR_PRESETS["ideal"]
 
 
 def _scene(scene_id: str, seed: int, **changes) -> Scene:
-    scene = Scene(scene_config(scene_id).replace(sensor=IDEAL, **changes))
+    scene = make_scene(scene_config(scene_id).replace(sensor=IDEAL, **changes))
     scene.reset(seed)
     return scene
 
@@ -163,7 +165,7 @@ def test_blow_up_is_sim_invalid_while_settling_and_during_the_attempt(tray):
     tray.data.qvel[dof:dof + 3] = 1e12
     row = _attempt(tray, [best])
     assert row.outcome == "SIM_INVALID", row
-    scene = Scene(scene_config("bin-v0").replace(sensor=IDEAL, parts=2))
+    scene = make_scene(scene_config("bin-v0").replace(sensor=IDEAL, parts=2))
     try:
         scene.build(3)
         scene.data.qvel[scene.model.body_dofadr[scene.parts[0].body_id]] = 1e12

@@ -1,7 +1,7 @@
 import pytest
 
 from experiments.metrics import summarize, wilson_interval
-from experiments.results import append_row, read_rows
+from sim.files import append_row, read_rows
 
 
 def test_wilson_interval_known_values():
@@ -68,7 +68,7 @@ def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
 
 
 def test_atomic_writes_leave_the_old_file_or_the_new_one_and_name_the_path(tmp_path):
-    from experiments.results import write_text_atomic
+    from sim.files import write_text_atomic
 
     target = tmp_path / "summary.md"
     write_text_atomic(target, "old\n")

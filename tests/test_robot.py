@@ -1,7 +1,8 @@
 import mujoco
 import numpy as np
 
-from controllers.ik import ArmIK, rotation_angle, tool_down_pose
+from controllers.ik import ArmIK
+from sim.poses import rotation_angle, tool_down_pose
 from sim.robot import ARM_JOINTS, HOME_QPOS, TCP_SITE, robot_model
 
 

@@ -8,11 +8,11 @@ import pytest
 
 import sim
 from controllers.judge import TrialRow
+from controllers.start_pose import make_scene
 from experiments.trials import TrialRunner, TrialSpec
 from sim.catalog import part_type
 from sim.cells.nests import Nest
 from sim.config import SCENES, RandomizationConfig, SceneConfig, SensorConfig, scene_config
-from sim.scene import Scene
 
 SMALL = {"width": 320, "height": 240}
 
@@ -23,7 +23,7 @@ def test_every_scene_has_a_gym_id():
 
 @pytest.mark.parametrize("scene_id", sorted(SCENES))
 def test_scene_steps_one_second_without_warnings(scene_id):
-    scene = Scene(scene_config(scene_id))
+    scene = make_scene(scene_config(scene_id))
     scene.reset(5)
     for _ in range(int(1.0 / scene.model.opt.timestep)):
         mujoco.mj_step(scene.model, scene.data)
@@ -54,7 +54,7 @@ def test_same_seed_same_outcome_on_a_running_belt():
 
 
 def test_belt_carries_parts_at_belt_speed():
-    scene = Scene(scene_config("conveyor-v0").replace(belt_speed=0.15))
+    scene = make_scene(scene_config("conveyor-v0").replace(belt_speed=0.15))
     scene.reset(2)
     part = scene.parts[0]
     y0 = scene.part_point(part)[1]
@@ -65,7 +65,7 @@ def test_belt_carries_parts_at_belt_speed():
 
 
 def test_bits_skip_six_types_and_nest_the_other_six():
-    scene = Scene(scene_config("bits-v0"))
+    scene = make_scene(scene_config("bits-v0"))
     picks = {n for n in scene.config.part_types if scene.cell.wants(part_type(n).class_name)}
     assert len(picks) == 6 and len(scene.cell.nests) == 6
 
@@ -84,11 +84,11 @@ def test_sensor_model_makes_holes_and_noise_reproducibly():
     cfg = SceneConfig(parts=6, **SMALL, sensor=SensorConfig(depth_noise=0.003, edge_dropout=0.5, rgb_noise=3.0))
     frames = []
     for _ in range(2):
-        scene = Scene(cfg)
+        scene = make_scene(cfg)
         scene.reset(4)
         frames.append(scene.observe())
         scene.close()
-    clean_scene = Scene(cfg.replace(sensor=SensorConfig()))
+    clean_scene = make_scene(cfg.replace(sensor=SensorConfig()))
     clean_scene.reset(4)
     clean = clean_scene.observe()
     clean_scene.close()
@@ -119,7 +119,7 @@ def test_too_many_parts_is_refused_before_running():
 
 def test_jaco_arm_carries_the_same_gripper_and_succeeds():
     cfg = scene_config("bin-v0").replace(robot="jaco", parts=6)
-    scene = Scene(cfg)
+    scene = make_scene(cfg)
     scene.reset(1)
     for _ in range(500):
         mujoco.mj_step(scene.model, scene.data)
@@ -142,7 +142,7 @@ def test_surface_randomization_changes_the_look_not_the_layout():
     varied = dataclasses.replace(base, randomize=RandomizationConfig(surfaces=True, light_levels=(1.0, 0.4)))
     frames, poses = [], []
     for cfg in (base, varied, varied):
-        scene = Scene(cfg)
+        scene = make_scene(cfg)
         scene.build(6)
         poses.append(scene.data.qpos.copy())
         frames.append(scene.observe())

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from controllers.start_pose import make_scene
 from detector.msgd.anchors import anchor_groups, cover_sides, match, matching_table, square_iou
 from detector.msgd.config import MSGDConfig
 from detector.msgd.loss import MSGDLoss, decode, encode
@@ -225,9 +226,8 @@ def test_s2_stage_picks_confident_bags_largest_mask_first():
     from detector.yolo.proposer import suction_grasps
     from sim.config import SCENES
     from sim.labels import ground_truth
-    from sim.scene import Scene
 
-    scene = Scene(dataclasses.replace(SCENES["bags-v0"], parts=3))
+    scene = make_scene(dataclasses.replace(SCENES["bags-v0"], parts=3))
     try:
         scene.reset(0)
         frame = scene.observe()
@@ -277,9 +277,8 @@ def test_shipped_seed_proposers_find_a_part_in_their_scene(proposer, scene_id, s
     from detector.proposer import make_proposer, propose
     from sim.config import SCENES
     from sim.observation import capture
-    from sim.scene import Scene
 
-    scene = Scene(SCENES[scene_id])
+    scene = make_scene(SCENES[scene_id])
     try:
         scene.reset(seed)
         p = make_proposer(proposer)

@@ -14,9 +14,9 @@ import cv2
 import numpy as np
 import torch
 
+from detector import dataset
+from detector.evaluation import rect_angle
 from detector.msgd.model import depth_channel
-from experiments import dataset
-from experiments.evaluation import rect_angle
 
 SPLIT_BY = ("image", "object")
 

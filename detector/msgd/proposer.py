@@ -7,10 +7,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from detector.candidates import GraspCandidate
+from detector.dataset import rectangle_corners
 from detector.msgd.infer import predict
 from detector.weights_file import MSGD, WEIGHTS_DIR, load_weights
 from detector.yolo.proposer import recipe
-from experiments.dataset import rectangle_corners
 from sim.observation import Observation
 from sim.robot import JAW_MARGIN_M
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import torch
 
+from detector import dataset
+from detector.evaluation import cornell_accuracy
 from detector.msgd.anchors import anchor_groups
 from detector.msgd.config import MSGDConfig
 from detector.msgd.data import SPLIT_BY, RectSamples, folds
@@ -28,8 +30,6 @@ from detector.msgd.model import MSGD
 from detector.training_limits import check_training_options
 from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
 from detector.weights_file import save_weights
-from experiments import dataset
-from experiments.evaluation import cornell_accuracy
 
 
 @dataclass(frozen=True, kw_only=True)

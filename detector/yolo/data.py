@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 import torch
 
+from detector import dataset
 from detector.yolo.loss import Targets
-from experiments import dataset
 from sim.labels import SMALL_AREA_RATIO
 
 MIN_KEPT_FRACTION = 0.6  # a box cut by a crop is kept when this much of it remains

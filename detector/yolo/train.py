@@ -13,6 +13,8 @@ from pathlib import Path
 
 import torch
 
+from detector import dataset
+from detector.evaluation import coco_metrics
 from detector.training_limits import check_training_options
 from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
 from detector.weights_file import save_weights
@@ -22,8 +24,6 @@ from detector.yolo.infer import detect
 from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
 from detector.yolo.yolox import YOLOXLoss
-from experiments import dataset
-from experiments.evaluation import coco_metrics
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -25,9 +25,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from experiments.results import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
 from sim.camera import Frame
 from sim.catalog import CLASS_NAMES
+from sim.files import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
 from sim.labels import PartLabel
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 

@@ -32,11 +32,11 @@ from controllers.attempt import act, perceive
 from controllers.executor import GraspExecutor
 from controllers.ik import ArmIK
 from controllers.judge import Outcome, TrialRow
+from controllers.start_pose import make_scene
 from detector.candidates import GraspCandidate
 from sim.catalog import CLASS_NAMES
 from sim.config import SceneConfig, scene_config
 from sim.observation import capture
-from sim.scene import Scene
 
 
 class _ActionProposer:
@@ -76,7 +76,7 @@ class BinPickEnv(gym.Env):
             low=np.array([0.0, 0.0, -np.pi, 1.0, -1.0], np.float32),
             high=np.array([W - 1, H - 1, np.pi, W, len(CLASS_NAMES) - 1], np.float32),
         )
-        self.scene = Scene(self.config)
+        self.scene = make_scene(self.config)
         self.ik = ArmIK(robot=self.config.robot)
         self._captured = None
         self._attempts = 0

@@ -1,0 +1,112 @@
+"""Files whole or not at all: JSON read with one clear line for a damaged file, files written to a temporary
+file beside them, fsync'ed and renamed, rows appended with one write each (a torn last row is cut off by the
+next read), and the fault hook that fails a chosen write as a full disk would (tests)."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import os
+from pathlib import Path
+
+
+def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):
+    """A JSON file binpick wrote: its content, or one line naming the file and what is wrong (corrupt, or not
+    the `expect` type `what` is).  hint: what to do, appended."""
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path} is missing{hint}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path} is corrupt ({getattr(e, 'msg', 'not text')}){hint}") from None
+    if not isinstance(value, expect):
+        raise ValueError(f"{path} is not {what} (a JSON {expect.__name__} expected){hint}")
+    return value
+
+
+_write_fault = {"at": 0, "count": 0}  # fault.enospc (tests): which write fails, and how many were made
+
+
+@contextlib.contextmanager
+def write_fault(at: int):
+    """Test-only (fault.enospc=K): while this holds, the K-th file write of this process (a row appended or
+    a file written, counted from 1) fails half-way with ENOSPC, as on a full disk.  K <= 0 changes nothing.
+    Yields the counter ({"at", "count"}: writes made so far)."""
+    if at <= 0:
+        yield _write_fault
+        return
+    _write_fault.update(at=at, count=0)
+    try:
+        yield _write_fault
+    finally:
+        _write_fault.update(at=0, count=0)
+
+
+def _write_failing(f, data) -> None:
+    """f.write(data), or half of it and then ENOSPC where the write fault says so."""
+    if _write_fault["at"] > 0:
+        _write_fault["count"] += 1
+        if _write_fault["count"] == _write_fault["at"]:
+            f.write(data[:len(data) // 2])
+            f.flush()
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    f.write(data)
+
+
+def append_row(path: Path, row: dict) -> None:
+    """Append one JSON row with a single write, flushed and fsync'ed.  A failed write (a full disk) names the
+    path; a torn row it leaves is cut off by the next read (read_rows)."""
+    line = json.dumps(row, sort_keys=True) + "\n"
+    try:
+        with open(path, "a", encoding="utf-8") as f:
+            _write_failing(f, line)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:
+        raise OSError(e.errno, f"could not write {path}: {e.strerror}") from None
+
+
+def read_rows(path: Path) -> list[dict]:
+    """All complete rows; a torn last line (a run killed mid-write) is cut off the file."""
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    if end < len(data):
+        with open(path, "r+b") as f:
+            f.truncate(end)
+    out = []
+    for k, line in enumerate(data[:end].decode("utf-8", errors="replace").splitlines(), start=1):
+        if line.strip():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path} line {k} is not JSON ({e.msg}); move the damaged file away or use a new "
+                                 "--out folder") from None
+    return out
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """`path` appears whole or not at all: written to a temporary file beside it, fsync'ed, renamed over it.
+    A failed write (a full disk) removes the temporary file and names the path."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb") as f:
+            _write_failing(f, data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OSError(e.errno, f"could not write {path}: {e.strerror}") from None
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path: Path, obj, indent: int | None = 2) -> None:
+    """JSON (keys sorted) to `path`, atomically."""
+    write_text_atomic(path, json.dumps(obj, indent=indent, sort_keys=indent is not None) + "\n")
