@@ -99,8 +99,8 @@ def _clear_parts(scene: Scene) -> None:
 
 
 def calibrate(scene: Scene, seed: int, views: int = 20, rng_seed: int = 0) -> CalibrationResult:
-    """Calibrate the scene camera of the scene of `seed` (built here with a board; the scene is left
-    rebuilt without it by the caller's next reset)."""
+    """Calibrate the scene camera of the scene of `seed`.  `scene`: a scratch scene of the config, for
+    calibration only (it is rebuilt here with a board and left so; never the scene a trial then runs in)."""
     wrist = scene.camera == WRIST_CAMERA
     mount = "table" if wrist else "gripper"
     scene.build(seed, calibration_board=mount)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -45,45 +48,66 @@ def propose(proposer, observation: Observation, truth: Truth) -> list[GraspCandi
         return proposer.propose(observation)
 
 
-def _oracle(**kwargs) -> Proposer:
-    from detector.oracle import OracleProposer
+@dataclass(frozen=True)
+class _Registered:
+    """A registered proposer: its class ("module:Class", imported when first needed), the options its name
+    fixes and the defaults it brings (a user's options may change those)."""
 
-    return OracleProposer(**kwargs)
+    target: str
+    fixed: dict = field(default_factory=dict)
+    defaults: dict = field(default_factory=dict)
+
+    def cls(self) -> type:
+        module, _, name = self.target.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    def options(self, kwargs: dict) -> dict:
+        taken = sorted(set(kwargs) & set(self.fixed))
+        if taken:
+            raise ValueError(f"proposer option {taken[0]} is fixed by the proposer's name")
+        return {**self.fixed, **self.defaults, **kwargs}
+
+    def __call__(self, **kwargs) -> Proposer:
+        return self.cls()(**self.options(kwargs))
 
 
-def _classical(**kwargs) -> Proposer:
-    from detector.classical_proposer import ClassicalProposer
-
-    return ClassicalProposer(**kwargs)
-
-
-def _msgd(**kwargs) -> Proposer:
-    from detector.msgd.proposer import MSGDProposer
-
-    return MSGDProposer(**kwargs)
-
-
-def _yolo(model: str, name: str | None = None, **defaults) -> Callable[..., Proposer]:
-    """A YOLO-family proposer of one model; `name`: the proposer's name where it differs;
-    `defaults`: its options unless given."""
-    def make(**kwargs) -> Proposer:
-        from detector.yolo.proposer import YOLOProposer
-
-        return YOLOProposer(model=model, name=name, **{**defaults, **kwargs})
-
-    return make
+def _yolo(model: str, name: str | None = None, **defaults) -> _Registered:
+    """A YOLO-family proposer of one model; `name`: the proposer's name where it differs."""
+    return _Registered("detector.yolo.proposer:YOLOProposer", {"model": model, "name": name}, defaults)
 
 
 PROPOSERS: dict[str, Callable[..., Proposer]] = {
-    "oracle": _oracle,
-    "classical": _classical,
+    "oracle": _Registered("detector.oracle:OracleProposer"),
+    "classical": _Registered("detector.classical_proposer:ClassicalProposer"),
     **{name: _yolo(name) for name in ("yolov8-n", "yolov8-p2-n", "soe-yolov8-n")},
     "csam-yolo": _yolo("csam-yolov8-n", "csam-yolo"),  # S3
     "yolox-shrink": _yolo("yolox-shrink-n", "yolox-shrink", grasp="aspect"),  # S1
     "yolox": _yolo("yolox-n", "yolox", grasp="aspect"),  # S1's baseline: YOLOX's decode
     "bag-suction": _yolo("yolov8-n", "bag-suction", grasp="suction"),  # S2
-    "msgd": _msgd,  # S4
+    "msgd": _Registered("detector.msgd.proposer:MSGDProposer"),  # S4
 }
+
+
+def check_proposer(name: str, kwargs: dict) -> None:
+    """That `name` is registered and takes these options, without building it (no weights are loaded); the
+    error names the valid names or options.  The values are checked when the proposer is built."""
+    if "privileged" in kwargs:
+        raise ValueError("privileged is not a proposer option: only the oracle receives ground truth, and it "
+                         "declares so itself")
+    try:
+        factory = PROPOSERS[name]
+    except KeyError:
+        raise ValueError(f"unknown proposer {name!r}; valid: {', '.join(PROPOSERS)}") from None
+    target, options = (factory.cls(), factory.options(kwargs)) if isinstance(factory, _Registered) else \
+        (factory, kwargs)
+    signature = inspect.signature(target)
+    try:
+        signature.bind(**options)
+    except TypeError:
+        valid = [p for p in signature.parameters if p not in getattr(factory, "fixed", {}) and p != "self"]
+        unknown = sorted(set(kwargs) - set(signature.parameters))
+        raise ValueError(f"proposer {name} has no option {unknown[0] if unknown else sorted(kwargs)!r}; valid: "
+                         f"{', '.join(valid) or 'none'}") from None
 
 
 def describe(proposer: Proposer) -> dict:
@@ -94,12 +118,6 @@ def describe(proposer: Proposer) -> dict:
 
 
 def make_proposer(name: str, **kwargs) -> Proposer:
-    """Build a registered proposer; the error names the valid ones."""
-    if "privileged" in kwargs:
-        raise ValueError("privileged is not a proposer option: only the oracle receives ground truth, and it "
-                         "declares so itself")
-    try:
-        factory = PROPOSERS[name]
-    except KeyError:
-        raise ValueError(f"unknown proposer {name!r}; valid: {', '.join(PROPOSERS)}") from None
-    return factory(**kwargs)
+    """Build a registered proposer; the error names the valid names or options."""
+    check_proposer(name, kwargs)
+    return PROPOSERS[name](**kwargs)

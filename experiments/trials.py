@@ -22,7 +22,7 @@ from controllers.executor import GraspExecutor
 from controllers.ik import ArmIK
 from controllers.judge import Outcome, TrialRow, intended_part
 from controllers.start_pose import make_scene
-from detector.proposer import describe, make_proposer, proposer_seed
+from detector.proposer import check_proposer, describe, make_proposer, proposer_seed
 from experiments import results
 from experiments.limits import MAX_TRIALS, MAX_WORKERS
 from experiments.metrics import format_table, summarize
@@ -47,7 +47,7 @@ class TrialSpec:
 
     def __post_init__(self) -> None:
         results.check_seed(self.seed)
-        make_proposer(self.proposer, **self.proposer_args)  # validates name and arguments
+        check_proposer(self.proposer, self.proposer_args)  # the name and options, without loading weights
         Scene(self.scene_config).sample_layout(np.random.default_rng(0))  # the parts fit (else a clear error)
 
     def trial_seed(self, index: int) -> int:
@@ -62,11 +62,14 @@ class TrialSpec:
 class TrialRunner:
     """Holds one scene, one IK solver and one proposer; runs trials one after another."""
 
-    def __init__(self, spec: TrialSpec) -> None:
+    def __init__(self, spec: TrialSpec, proposer=None) -> None:
+        """proposer: the one the run built already (else built here)."""
         self.spec = spec
         self.scene = make_scene(spec.scene_config)
         self.ik = ArmIK(robot=spec.scene_config.robot)
-        self.proposer = make_proposer(spec.proposer, **spec.proposer_args)
+        self.proposer = proposer if proposer is not None else make_proposer(spec.proposer, **spec.proposer_args)
+        estimated = spec.scene_config.camera_pose == "estimated"
+        self.calibration_scene = make_scene(spec.scene_config) if estimated else None  # calibrate()'s own
 
     def run(self, index: int, video: Path | None = None) -> dict:
         """One trial; `video`: write an MP4 of the attempt from the view camera there."""
@@ -76,7 +79,7 @@ class TrialRunner:
         row = TrialRow(trial=index, seed=seed, scene=self.spec.scene, proposer=self.spec.proposer,
                        sensor=scene.config.sensor.label)
         estimated = scene.config.camera_pose == "estimated"
-        calibration = calibrate(scene, seed) if estimated else None
+        calibration = calibrate(self.calibration_scene, seed) if estimated else None
         if calibration is not None:
             row.calibration = calibration.to_dict()
         try:
@@ -110,10 +113,7 @@ class TrialRunner:
         if not (moving or scene.config.sensor.active):
             return None
         m, d = scene.model, scene.data
-        state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(m, state_spec))
-        mujoco.mj_getState(m, d, state, state_spec)
-        sensor_state = scene.sensor_rng.bit_generator.state
+        snapshot = scene.snapshot()
         best = perception.candidates[0]
         predicted = [np.array([best.u, best.v])]
         true = [next(lab for lab in perception.truth.labels if lab.instance == target).center_uv]
@@ -129,14 +129,14 @@ class TrialRunner:
                 predicted.append(min(near, key=lambda p: np.linalg.norm(p - centre)) if near else None)
                 true.append(centre)
         finally:
-            mujoco.mj_setState(m, d, state, state_spec)
-            mujoco.mj_forward(m, d)
-            scene.sensor_rng.bit_generator.state = sensor_state
+            scene.restore(snapshot)
         return [float(np.linalg.norm((predicted[k] - predicted[k - 1]) - (true[k] - true[k - 1])))
                 for k in range(1, len(true)) if predicted[k] is not None and predicted[k - 1] is not None]
 
     def close(self) -> None:
         self.scene.close()
+        if self.calibration_scene is not None:
+            self.calibration_scene.close()
 
 
 JITTER_FRAMES = 5  # frames at 30 Hz (the first is the one picked from) where parts move or the sensor is noisy
@@ -200,7 +200,8 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
 def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int) -> dict:
     video_dir = out / "videos" if video > 0 else None
     done = {r["trial"] for r in results.trial_rows(out / "attempts.jsonl")}
-    warn_overlap(spec.proposer, make_proposer(spec.proposer, **spec.proposer_args),
+    proposer = make_proposer(spec.proposer, **spec.proposer_args)  # the run's one (workers build their own)
+    warn_overlap(spec.proposer, proposer,
                  {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]
     rows_path = out / "attempts.jsonl"
@@ -211,7 +212,7 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
         bar = tqdm(total=trials, initial=trials - len(todo), desc=f"{spec.scene} / {spec.proposer}", unit="trial")
     try:
         if workers <= 1:
-            runner = TrialRunner(spec)
+            runner = TrialRunner(spec, proposer)
             try:
                 for i in todo:
                     files.append_row(rows_path, runner.run(i, _video_path(video_dir, video, i)))
@@ -227,14 +228,13 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
     finally:
         if bar:
             bar.close()
-    return write_summary(out, spec, trials)
+    return write_summary(out, spec, trials, describe(proposer))
 
 
-def write_summary(out: Path, spec: TrialSpec, trials: int) -> dict:
+def write_summary(out: Path, spec: TrialSpec, trials: int, proposer_description: dict) -> dict:
     rows = [r for r in results.unique_trials(results.trial_rows(out / "attempts.jsonl")) if r["trial"] < trials]
     summary = summarize(rows)
-    summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed,
-                   **describe(make_proposer(spec.proposer, **spec.proposer_args)))
+    summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed, **proposer_description)
     files.write_json_atomic(out / "summary.json", summary)
     table = format_table(summary, f"{spec.scene} / {spec.proposer} (seed {spec.seed})")
     files.write_text_atomic(out / "summary.md", table)

@@ -55,11 +55,12 @@ def _write_failing(f, data) -> None:
 
 
 def append_row(path: Path, row: dict) -> None:
-    """Append one JSON row with a single write, flushed and fsync'ed.  A failed write (a full disk) names the
-    path; a torn row it leaves is cut off by the next read (read_rows)."""
-    line = json.dumps(row, sort_keys=True) + "\n"
+    """Append one JSON row with a single write, flushed and fsync'ed.  A torn last row (a run killed, or a full
+    disk, mid-write) is cut off first; a failed write names the path."""
+    line = (json.dumps(row, sort_keys=True) + "\n").encode("utf-8")
     try:
-        with open(path, "a", encoding="utf-8") as f:
+        with open(path, "a+b") as f:
+            _cut_torn_row(f)
             _write_failing(f, line)
             f.flush()
             os.fsync(f.fileno())
@@ -67,15 +68,24 @@ def append_row(path: Path, row: dict) -> None:
         raise OSError(e.errno, f"could not write {path}: {e.strerror}") from None
 
 
+def _cut_torn_row(f) -> None:
+    """Cut a last line without its newline off the file open in f (binary, appending)."""
+    size = f.seek(0, os.SEEK_END)
+    if size == 0:
+        return
+    f.seek(size - 1)
+    if f.read(1) != b"\n":
+        f.seek(0)
+        f.truncate(f.read().rfind(b"\n") + 1)
+
+
 def read_rows(path: Path) -> list[dict]:
-    """All complete rows; a torn last line (a run killed mid-write) is cut off the file."""
+    """All complete rows (a torn last line, from a run killed mid-write, is left out; the next append_row cuts
+    it off the file: reading never writes)."""
     if not path.exists():
         return []
     data = path.read_bytes()
     end = data.rfind(b"\n") + 1
-    if end < len(data):
-        with open(path, "r+b") as f:
-            f.truncate(end)
     out = []
     for k, line in enumerate(data[:end].decode("utf-8", errors="replace").splitlines(), start=1):
         if line.strip():

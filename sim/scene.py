@@ -479,6 +479,21 @@ class Scene:
         raise AssertionError("unreachable")
 
     # ---- state ---------------------------------------------------------------------
+    def snapshot(self) -> tuple[np.ndarray, dict]:
+        """The simulation's integration state (MuJoCo's mjSTATE_INTEGRATION: time, qpos, qvel, act, ctrl,
+        ...) and the sensor's random state: what restore() needs to go back here after looking ahead."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state, self.sensor_rng.bit_generator.state
+
+    def restore(self, snapshot: tuple[np.ndarray, dict]) -> None:
+        """Back to a snapshot(): the same simulation state and the same sensor noise to come."""
+        state, sensor_state = snapshot
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+        self.sensor_rng.bit_generator.state = sensor_state
+
     def flex_vertices(self, part: PartInstance) -> np.ndarray:
         """(V, 3) world positions of a deformable part's vertices."""
         m = self.model

@@ -23,7 +23,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from experiments.cli import _build_parser, _Number, main
+from experiments.cli import build_parser, main
+from experiments.cli_options import Number
 from experiments.datagen import DatagenSpec, generate
 from sim.config import FaultConfig, RandomizationConfig, SceneConfig, SensorConfig
 
@@ -33,13 +34,13 @@ PLACEHOLDERS = {"datagen": ["--out", "{tmp}/o"], "eval": ["--data", "{tmp}/d", "
                 "report": ["{tmp}/d"]}
 
 
-def _numeric_options() -> list[tuple[str, str, _Number]]:
-    sub = next(a for a in _build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+def _numeric_options() -> list[tuple[str, str, Number]]:
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     return [(command, action.option_strings[0], action.type) for command, parser in sub.choices.items()
-            for action in parser._actions if isinstance(action.type, _Number)]
+            for action in parser._actions if isinstance(action.type, Number)]
 
 
-def _bad_values(t: _Number) -> list[str]:
+def _bad_values(t: Number) -> list[str]:
     below, above = (t.low - 1, t.high + 1) if t.kind is int else (t.low - 0.1, t.high + 0.1)
     return [str(below), str(above), "nan", "inf", "abc", ""]
 
@@ -95,7 +96,11 @@ NAME_CASES = {
     "bad bool": (["trials", "--set", "pile=maybe"], "pile='maybe' is not a valid bool"),
     "tray size of one side": (["trials", "--set", "tray_size=0.2"], "tray_size must be two sides"),
     "bags with the jaco": (["trials", "--scene", "bags-v0", "--set", "robot=jaco"], "need robot=ur5e"),
-    "unknown proposer option": (["trials", "--proposer-set", "colour=red"], "colour"),
+    "unknown proposer option": (["trials", "--proposer-set", "colour=red"],
+                                "proposer oracle has no option 'colour'; valid: noise_px, seed"),
+    "option fixed by the name": (["trials", "--proposer", "yolox", "--proposer-set", "model=yolov8-n"],
+                                 "model is fixed by the proposer's name"),
+    "weights not a path": (["trials", "--proposer", "yolov8-n", "--proposer-set", "weights=123"], "weights"),
     "proposer option of another": (["trials", "--proposer", "classical", "--proposer-set", "noise_px=2"],
                                    "noise_px"),
     "oracle noise NaN": (["trials", "--proposer-set", "noise_px=nan", "--out", "{tmp}/o"], "noise_px"),
@@ -360,7 +365,7 @@ def test_the_corpus_has_its_size():
     command is in it (a new option without bounds fails here)."""
     assert len(CASES) >= 200, len(CASES)
     assert len(OPTION_CASES) == 6 * len(_numeric_options())
-    sub = next(a for a in _build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     unbounded = [f"{c} {a.option_strings[0]}" for c, p in sub.choices.items() for a in p._actions
                  if a.type in (int, float)]
     assert unbounded == []

@@ -67,7 +67,7 @@ class YOLOProposer:
         self.grasp, self.min_confidence = grasp, min_confidence
         if min_reliability is not None and not 0 <= min_reliability < 1:
             raise ValueError(f"min_reliability must be in [0, 1), got {min_reliability}")
-        path = Path(weights) if weights else WEIGHTS_DIR / f"{name or model}.pt"
+        path = Path(str(weights)) if weights is not None else WEIGHTS_DIR / f"{name or model}.pt"
         self.net = load_weights(path)
         if self.net.cfg.name != model:
             raise ValueError(f"{path} holds a {self.net.cfg.name} model, not {model}")

@@ -1,0 +1,107 @@
+"""What the `binpick` commands share: the numeric option type (bounds checked while parsing), the options
+several commands take (defined once here), and the parsing of NAME=VALUE options."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+
+class Number:
+    """argparse type of every numeric option: an int (or a float) within [low, high], checked while parsing,
+    before any work; the error names the option (argparse adds it) and the valid range."""
+
+    def __init__(self, low, high, kind=int) -> None:
+        self.low, self.high, self.kind = low, high, kind
+        self.valid = f"an integer {low}-{high:,}" if kind is int else f"a number in [{low}, {high}]"
+
+    def __call__(self, text: str):
+        try:
+            value = self.kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expects {self.valid}, got {text!r}") from None
+        if not self.low <= value <= self.high:  # NaN fails too
+            raise argparse.ArgumentTypeError(f"must be {self.valid}, got {text}")
+        return value
+
+
+def add_scene(p: argparse.ArgumentParser, with_set: bool = True) -> None:
+    """--scene ID and --set NAME=VALUE (repeatable)."""
+    from sim.config import SCENES
+
+    p.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
+    if with_set:
+        p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
+                       help="scene option, e.g. parts=8 or light=0.6 (repeatable)")
+
+
+def add_seed(p: argparse.ArgumentParser, help: str, default: int = 0) -> None:
+    from experiments.limits import MAX_SEED
+
+    p.add_argument("--seed", type=Number(0, MAX_SEED), default=default, help=help)
+
+
+def add_workers(p: argparse.ArgumentParser, low: int = 1, default: int = 1) -> None:
+    """--workers: at most 4 per CPU core and MAX_WORKERS."""
+    from experiments.limits import MAX_WORKERS
+
+    p.add_argument("--workers", type=Number(low, min(MAX_WORKERS, 4 * (os.cpu_count() or 1))), default=default,
+                   help="parallel worker processes")
+
+
+def add_proposer(p: argparse.ArgumentParser) -> None:
+    """--proposer NAME and --proposer-set NAME=VALUE (repeatable)."""
+    from detector.proposer import PROPOSERS
+
+    p.add_argument("--proposer", default="oracle", help=f"grasp proposer ({', '.join(PROPOSERS)})")
+    p.add_argument("--proposer-set", dest="proposer_sets", action="append", default=[], metavar="NAME=VALUE",
+                   help="proposer option, e.g. noise_px=2 for the oracle (repeatable)")
+
+
+def add_resume(p: argparse.ArgumentParser, what: str, progress: bool = True) -> None:
+    p.add_argument("--resume", action="store_true", help=f"continue the {what} already in --out")
+    if progress:
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def out_path(p: argparse.ArgumentParser, help: str, default: Path | None = None, required: bool = False) -> None:
+    p.add_argument("--out", type=Path, default=default, required=required, help=help)
+
+
+def pairs(items: list[str], what: str) -> dict[str, str]:
+    """NAME=VALUE strings as a dict; a malformed one is a ValueError naming the option `what`."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"{what} expects name=value, got {item!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def scene_config_of(args):
+    """The SceneConfig of --scene with the --set overrides applied."""
+    from sim.config import apply_overrides, scene_config
+
+    return apply_overrides(scene_config(args.scene), pairs(args.sets, "--set"))
+
+
+def proposer_args(args) -> dict:
+    """--proposer-set name=value pairs, numbers converted."""
+    out = {}
+    for k, v in pairs(args.proposer_sets, "--proposer-set").items():
+        try:
+            out[k] = int(v) if v.lstrip("-").isdigit() else float(v)
+        except ValueError:
+            out[k] = v
+    return out
+
+
+def bool_or_number(name: str, value: str, flag: str) -> bool | int | float:
+    if value.lower() in ("true", "false"):
+        return value.lower() == "true"
+    try:
+        return int(value) if value.lstrip("-").isdigit() else float(value)
+    except ValueError:
+        raise ValueError(f"{flag} {name} expects true, false or a number, got {value!r}") from None

@@ -1,0 +1,18 @@
+"""One module per `binpick` verb: NAME, HELP, add_arguments(parser) and run(args) -> exit code, each a thin
+layer over library functions a Python user can call the same way."""
+
+from experiments.commands import (
+    bench,
+    calibrate,
+    datagen,
+    evaluate,
+    gallery,
+    measure,
+    render,
+    report,
+    stats,
+    train,
+    trials,
+)
+
+COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench)

@@ -1,0 +1,45 @@
+"""`binpick report`: tables and plots from run folders (experiments.report, experiments.readme_tables)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from experiments.cli_options import out_path
+
+NAME = "report"
+HELP = "S0-style tables (Markdown + CSV) and a Pareto plot from run folders"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("dirs", type=Path, nargs="+", help="folders of `binpick trials` and `binpick eval` runs")
+    out_path(p, "report folder (report.md, CSVs, plots)")
+    p.add_argument("--table", default=None,
+                   help="print one README table: scenes, runs, proposers, pairs, light, bits, detection, threshold")
+    p.add_argument("--by", default=None, choices=["light"], help="print success by a drawn value (= --table light)")
+    p.add_argument("--before", type=Path, default=None, help="--table scenes: closed_loop.csv of an earlier report")
+    p.add_argument("--ship", type=Path, default=None, metavar="DEST",
+                   help="copy the runs' records (config, summary or metrics, rows gzip-compressed) into DEST/NAME")
+
+
+def run(args) -> int:
+    missing = [str(d) for d in args.dirs if not d.is_dir()]
+    if missing:
+        raise ValueError(f"not a run folder: {', '.join(missing)}")
+    if args.ship is not None:
+        from experiments.results import ship_run
+
+        for d in args.dirs:
+            print(ship_run(d, args.ship))
+        return 0
+    if args.table or args.by:
+        from experiments.readme_tables import readme_table
+
+        print(readme_table(args.dirs, args.table or args.by, args.before), end="")
+        return 0
+    if args.out is None:
+        raise ValueError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
+    from experiments.report import write_report
+
+    print(write_report(args.dirs, args.out))
+    print(f"report in {args.out}/ (report.md, *.csv, pareto.png)")
+    return 0
