@@ -1,0 +1,99 @@
+"""What the executor checks while it runs: collisions of the robot with the workcell, which parts both
+fingers touch, whether a part rose, the workspace, and a grip that closed on nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.judge import RISE_M, Failure, Outcome
+from sim import robot
+from sim.scene import Scene
+
+WORKSPACE_RADIUS_M = (0.2, 0.85)  # reachable distance of a grasp from the arm's base axis, both arms
+WORKSPACE_Z_M = (-0.01, 0.6)  # reachable grasp heights, world m
+CLOSED_ON_NOTHING_M = 0.0008  # a finger opening below this after closing: the fingers met each other
+
+
+class ContactMap:
+    """The geoms of a compiled scene by role (robot, fingers, fixed workcell, floors, parts), and the
+    checks that read the contacts of its current state."""
+
+    def __init__(self, scene: Scene) -> None:
+        m = scene.model
+        self.scene = scene
+        robot_bodies = set(robot.robot_body_ids(m).tolist())
+        self.robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
+        finger_bodies = {m.body("left_finger").id, m.body("right_finger").id}
+        self.finger_geom = np.array([m.geom_bodyid[g] in finger_bodies for g in range(m.ngeom)])
+        movable = {g for p in scene.parts for g in p.geom_ids}
+        movable |= {g for g in range(m.ngeom) if m.geom_bodyid[g] in set(scene.clutter_body_ids)}
+        self.env_geom = np.array([(not self.robot_geom[g]) and g not in movable for g in range(m.ngeom)])
+        self.floor_geom = np.zeros(m.ngeom, bool)
+        for name in scene.cell.floor_geoms:
+            self.floor_geom[m.geom(name).id] = True
+        self.left_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body("left_finger").id}
+        self.right_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body("right_finger").id}
+        self.part_of_geom = np.full(m.ngeom, -1)
+        for p in scene.parts:
+            self.part_of_geom[list(p.geom_ids)] = p.index
+
+    def check_collision(self) -> None:
+        """COLLISION where the robot touches the workcell (fingertips on its floors excepted)."""
+        d = self.scene.data
+        if d.ncon == 0:
+            return
+        g = d.contact.geom[: d.ncon]
+        g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom: touching it is allowed
+        for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
+            hit = self.robot_geom[a] & self.env_geom[b] & ~(self.finger_geom[a] & self.floor_geom[b])
+            if hit.any():
+                k = int(np.argmax(hit))
+                m = self.scene.model
+                raise Failure(Outcome.COLLISION, f"{m.geom(int(a[k])).name} touched {m.geom(int(b[k])).name}")
+
+    def pinched(self) -> set[int]:
+        """Instances touched by both fingers now."""
+        d = self.scene.data
+        left, right = set(), set()
+        for c in d.contact[: d.ncon]:
+            for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if a < 0 or b < 0:
+                    continue
+                inst = self.part_of_geom[b]
+                if inst >= 0:
+                    if a in self.left_geoms:
+                        left.add(int(inst))
+                    elif a in self.right_geoms:
+                        right.add(int(inst))
+        return left & right
+
+
+class Heights:
+    """Where the parts and occluders were when the attempt began, to tell which of them rose."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        d = scene.data
+        self.part_z0 = {p.index: float(scene.part_pose(p)[2, 3]) for p in scene.parts}
+        self.clutter_z0 = {b: float(d.xpos[b][2]) for b in scene.clutter_body_ids}
+
+    def risen(self, part) -> bool:
+        return self.scene.part_pose(part)[2, 3] >= self.part_z0[part.index] + RISE_M
+
+    def occluders_lifted(self) -> int:
+        """Occluders (labels, cables) risen RISE_M with the gripper."""
+        d = self.scene.data
+        return sum(float(d.xpos[b][2]) >= self.clutter_z0[b] + RISE_M for b in self.scene.clutter_body_ids)
+
+
+def check_reach(p: np.ndarray) -> None:
+    """UNREACHABLE where a grasp position (world m) is outside the arms' workspace."""
+    if not (WORKSPACE_RADIUS_M[0] <= np.hypot(p[0], p[1]) <= WORKSPACE_RADIUS_M[1]
+            and WORKSPACE_Z_M[0] <= p[2] <= WORKSPACE_Z_M[1]):
+        raise Failure(Outcome.UNREACHABLE, f"grasp at {np.round(p, 3).tolist()} m is outside the workspace")
+
+
+def check_closed(grip_width_m: float) -> None:
+    """MISSED where the fingers closed on nothing."""
+    if grip_width_m < CLOSED_ON_NOTHING_M:
+        raise Failure(Outcome.MISSED, "fingers closed on nothing")

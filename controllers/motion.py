@@ -1,0 +1,166 @@
+"""Arm and finger motion of one attempt: straight-line IK plans played back with a minimum-jerk time law
+through the arm's position servos, tracking of moving goals, and finger ramps.  Every control step goes
+through the executor's `step(phase)` (physics, checks, timeouts)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from controllers.ik import ArmIK
+from controllers.judge import Failure, Outcome, Phase
+from sim import robot
+from sim.poses import rotation_angle
+from sim.scene import Scene
+
+MIN_JERK_PEAK = 1.875  # peak / mean speed of a minimum-jerk profile (15/8): a move's duration from its peak speed
+JOINT_PEAK_SPEED_RAD_S = 1.5  # the fastest joint's peak speed in a planned move, rad/s
+MIN_MOVE_S = 0.2  # the shortest planned move, s
+MAX_WAYPOINT_TURN_RAD = 0.15  # orientation change between IK waypoints
+MAX_WAYPOINT_JUMP_RAD = 0.5  # a joint moving more between waypoints means the IK changed configuration
+
+
+def min_jerk(s: np.ndarray) -> np.ndarray:
+    """Minimum-jerk weight of progress s in [0, 1]."""
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def limit_tilt(T: np.ndarray, max_tilt: float) -> np.ndarray:
+    """The pose with its tool z axis tilted at most `max_tilt` rad from straight down (same azimuth)."""
+    z = T[:3, 2]
+    tilt = float(np.arccos(np.clip(-z[2], -1.0, 1.0)))
+    if tilt <= max_tilt:
+        return T
+    horizontal = z[:2] / max(np.linalg.norm(z[:2]), 1e-9)
+    z_new = np.array([*(np.sin(max_tilt) * horizontal), -np.cos(max_tilt)])
+    R = Rotation.align_vectors([z_new], [z])[0].as_matrix()  # smallest turn from z to z_new
+    out = T.copy()
+    out[:3, :3] = R @ T[:3, :3]
+    return out
+
+
+class Motion:
+    """Moves the arm and fingers of `scene`; `config` is the executor's (speeds m/s, times s)."""
+
+    def __init__(self, scene: Scene, ik: ArmIK, config, step: Callable[[Phase], None]) -> None:
+        self.scene, self.ik, self.config, self.step = scene, ik, config, step
+        m = scene.model
+        self.tcp_site = m.site(robot.TCP_SITE).id
+        self.finger_qadr = [m.joint(j).qposadr[0] for j in robot.FINGER_JOINTS]
+        act = scene.arm_actuators
+        self.lag_s = -m.actuator_biasprm[act, 2] / m.actuator_gainprm[act, 0]  # kv / kp per arm servo
+        self.q_cmd: np.ndarray | None = None  # the last commanded joint target (None: where the arm is)
+
+    @property
+    def q_arm(self) -> np.ndarray:
+        return self.scene.data.qpos[self.scene.arm_qadr].copy()
+
+    def tcp_pose(self) -> np.ndarray:
+        d = self.scene.data
+        T = np.eye(4)
+        T[:3, :3] = d.site_xmat[self.tcp_site].reshape(3, 3)
+        T[:3, 3] = d.site_xpos[self.tcp_site]
+        return T
+
+    def grip_width(self) -> float:
+        return float(sum(self.scene.data.qpos[a] for a in self.finger_qadr))
+
+    def duration(self, dist_m: float, speed: float, joint_rad: float, shortest: float = MIN_MOVE_S) -> float:
+        """Seconds of a minimum-jerk move over dist_m at peak TCP speed `speed` and joint_rad at the joints'."""
+        return max(shortest, MIN_JERK_PEAK * dist_m / speed, MIN_JERK_PEAK * joint_rad / JOINT_PEAK_SPEED_RAD_S)
+
+    def plan(self, T_goal: np.ndarray, q_start: np.ndarray) -> list[np.ndarray]:
+        """IK waypoints along the straight line (position) and slerp (orientation) to T_goal."""
+        T_start = self.ik.fk(q_start)
+        dist = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
+        ang = rotation_angle(T_start[:3, :3], T_goal[:3, :3])
+        n = max(2, int(np.ceil(max(dist / self.config.waypoint_step, ang / MAX_WAYPOINT_TURN_RAD))) + 1)
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_start[:3, :3], T_goal[:3, :3]])))
+        path, q = [q_start.copy()], q_start.copy()
+        for s in np.linspace(0.0, 1.0, n)[1:]:
+            T = np.eye(4)
+            T[:3, :3] = slerp([s]).as_matrix()[0]
+            T[:3, 3] = T_start[:3, 3] + s * (T_goal[:3, 3] - T_start[:3, 3])
+            res = self.ik.solve(T, q, q_posture=q)
+            if not res.converged:
+                raise Failure(Outcome.IK_FAIL, f"IK did not converge ({res.pos_err * 1000:.1f} mm, "
+                                               f"{np.degrees(res.rot_err):.1f} deg)")
+            if np.abs(res.q - q).max() > MAX_WAYPOINT_JUMP_RAD:
+                raise Failure(Outcome.IK_FAIL, "IK path jumps between configurations")
+            path.append(res.q)
+            q = res.q
+        return path
+
+    def move(self, phase: Phase, T_goal: np.ndarray, speed: float, require_reach: bool = True) -> None:
+        """Plan to T_goal and play the plan back; then wait (at most move_timeout_s) for the arm to settle."""
+        path = np.array(self.plan(T_goal, self.q_arm if self.q_cmd is None else self.q_cmd))
+        dist = float(np.linalg.norm(T_goal[:3, 3] - self.ik.fk(path[0])[:3, 3]))
+        joint_dist = float(np.abs(np.diff(path, axis=0)).sum(axis=0).max())
+        steps = max(1, int(np.ceil(self.duration(dist, speed, joint_dist) / self.config.control_dt)))
+        s_grid = np.linspace(0.0, 1.0, len(path))
+        act = self.scene.arm_actuators
+        for k in range(1, steps + 1):
+            s = float(min_jerk(np.array(k / steps)))
+            q = np.array([np.interp(s, s_grid, path[:, j]) for j in range(6)])
+            self.scene.data.ctrl[act] = q
+            self.step(phase)
+        self.q_cmd = path[-1]
+        waited = 0.0
+        while np.abs(self.q_arm - path[-1]).max() > self.config.settle_tol:
+            if waited >= self.config.move_timeout_s:
+                if require_reach:
+                    raise Failure(Outcome.TIMEOUT, f"{phase.value}: arm did not reach its target in time")
+                break
+            self.step(phase)
+            waited += self.config.control_dt
+
+    def fingers(self, phase: Phase, opening: float, duration: float) -> None:
+        """Ramp the commanded finger opening to `opening` (m) at the finger speed, then hold it."""
+        d, act = self.scene.data, self.scene.gripper_actuator
+        start = float(d.ctrl[act])
+        ramp = max(1, int(np.ceil(abs(opening - start) / self.config.finger_speed / self.config.control_dt)))
+        for k in range(1, max(ramp, int(round(duration / self.config.control_dt))) + 1):
+            d.ctrl[act] = start + (opening - start) * min(1.0, k / ramp)
+            self.step(phase)
+
+    def wait(self, phase: Phase, seconds: float) -> None:
+        for _ in range(int(round(seconds / self.config.control_dt))):
+            self.step(phase)
+
+    def track(self, phase: Phase, start_at, goal_at, duration: float, grip_to: float | None = None) -> None:
+        """Follow T(t) = blend(start_at(t), goal_at(t), s) with s the minimum-jerk weight over `duration` s;
+        IK each control step, servo lag fed forward.  grip_to: ramp the gripper to this opening meanwhile."""
+        d, cfg = self.scene.data, self.config
+        act, grip = self.scene.arm_actuators, self.scene.gripper_actuator
+        steps = max(1, int(np.ceil(duration / cfg.control_dt)))
+        t0, g0 = d.time, float(d.ctrl[grip])
+        q_prev = self.q_cmd if self.q_cmd is not None else self.q_arm
+        for k in range(1, steps + 1):
+            t = t0 + k * cfg.control_dt
+            s = float(min_jerk(np.array(k / steps)))
+            A, B = start_at(t), goal_at(t)
+            T = np.eye(4)
+            T[:3, 3] = (1 - s) * A[:3, 3] + s * B[:3, 3]
+            T[:3, :3] = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A[:3, :3], B[:3, :3]])))([s]).as_matrix()[0]
+            res = self.ik.solve(T, q_prev, q_posture=q_prev)
+            if not res.converged:
+                raise Failure(Outcome.IK_FAIL, f"IK lost the moving part in {phase.value}")
+            d.ctrl[act] = res.q + self.lag_s * (res.q - q_prev) / cfg.control_dt
+            if grip_to is not None:
+                d.ctrl[grip] = g0 + (grip_to - g0) * min(1.0, k / steps * 1.5)
+            q_prev = res.q
+            self.step(phase)
+        self.q_cmd = q_prev
+        d.ctrl[act] = q_prev
+
+    def equivalent_grasp(self, T: np.ndarray) -> np.ndarray:
+        """Of the two jaw directions (the gripper is symmetric), the one nearer the current tool yaw."""
+        T_now = self.tcp_pose()
+        flipped = T.copy()
+        flipped[:3, 0] *= -1
+        flipped[:3, 1] *= -1
+        if rotation_angle(T_now[:3, :3], flipped[:3, :3]) < rotation_angle(T_now[:3, :3], T[:3, :3]):
+            return flipped
+        return T
