@@ -11,8 +11,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from controllers.judge import Failure, Outcome, Phase
-from controllers.motion import Motion
+from controllers.checks import check_reach
+from controllers.judge import Failure, Outcome, Phase, judge_lift
+from controllers.motion import Motion, limit_tilt
+from controllers.tools.base import ToolAttempt
+from sim import robot
+from sim.poses import tool_down_pose
 from sim.scene import SUCTION_SITE
 
 SUCTION_REACH_M = 0.032  # the needle takes hold of a surface it touches this close to its tip
@@ -96,3 +100,88 @@ class Suction:
         m = scene.model
         m.geom_contype[self.needle], m.geom_conaffinity[self.needle] = self.needle_collision
 
+
+
+class SuctionAttempt(ToolAttempt):
+    """The needle gripper on a soft bag: lifted out along the workcell's extraction path, no retreat."""
+
+    def __init__(self, ex, grasp, attempt, place_class, surface_velocity, t_observed) -> None:
+        super().__init__(ex, grasp, attempt, place_class)
+        self.suction = ex.suction
+        self.T_tip = self.T_pre = self.T_over = None
+        self.yaw = 0.0
+        self.held = None
+        self.held_index: int | None = None
+        self.high = 0.0
+        self.target = None
+
+    def pregrasp(self) -> None:
+        cfg, cell, suction = self.cfg, self.cell, self.suction
+        self.T_tip = limit_tilt(self.grasp.T_world_grasp, np.radians(cell.max_tool_tilt_deg))
+        check_reach(self.T_tip[:3, 3])
+        self.scene.data.ctrl[self.scene.gripper_actuator] = robot.GRIPPER_CLOSED_CTRL  # fingers out of the way
+        # Straight down from above the point, then the last few centimetres along the surface normal.
+        T_tip = self.T_tip
+        self.T_pre = T_tip.copy()
+        self.T_pre[:3, 3] -= T_tip[:3, 2] * SUCTION_NORMAL_APPROACH_M
+        T_above = self.T_pre.copy()
+        T_above[2, 3] = max(self.T_pre[2, 3], cell.approach_clearance_z, T_tip[2, 3] + cfg.pregrasp_height)
+        self.motion.move(self.phase, suction.tcp_for_tip(T_above), cfg.speed)
+
+    def approach(self) -> None:
+        cfg, motion, suction = self.cfg, self.motion, self.suction
+        motion.move(self.phase, suction.tcp_for_tip(self.T_pre), cfg.approach_speed)
+        T_press = self.T_tip.copy()
+        T_press[:3, 3] += self.T_tip[:3, 2] * SUCTION_PRESS_M
+        motion.move(self.phase, suction.tcp_for_tip(T_press), cfg.approach_speed, require_reach=False)
+
+    def close(self) -> None:
+        self.held_index = self.suction.close()
+        self.motion.wait(self.phase, SUCTION_SETTLE_S)
+
+    def lift(self) -> None:
+        cfg, cell, motion, suction, scene = self.cfg, self.cell, self.motion, self.suction, self.scene
+        self.ex.watch = lambda: suction.check_held(Phase.LIFT)
+        T = motion.tcp_pose()
+        self.yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+        for waypoint in cell.extraction(suction.tip()):
+            motion.move(self.phase, suction.tcp_for_tip(tool_down_pose(waypoint, self.yaw)), cfg.approach_speed * 2,
+                        require_reach=False)
+        lifted = [p.index for p in scene.parts if self.heights.risen(p)]
+        self.attempt.lifted_instances = lifted
+        held_index = self.held_index
+        if held_index not in lifted:
+            raise Failure(Outcome.SLIP, "the bag did not come up with the needle")
+        judge_lift([held_index] + [i for i in lifted if i != held_index and cell.extracted(scene, scene.parts[i])],
+                   self.attempt.target_instance)
+        self.held = scene.parts[held_index]
+        if not cell.extracted(scene, self.held):
+            low = float(scene.flex_vertices(self.held)[:, 2].min())
+            raise Failure(Outcome.SLIP, f"the bag caught on the way out (lowest point {low * 1000:.0f} mm, "
+                                        f"needle tip {suction.tip()[2] * 1000:.0f} mm)")
+
+    def hold(self) -> None:
+        self.ex.watch = lambda: self.suction.check_held(Phase.HOLD)
+        self.motion.wait(self.phase, self.cfg.hold_s)
+
+    def transport(self) -> None:
+        cfg = self.cfg
+        self.ex.watch = lambda: self.suction.check_held(Phase.TRANSPORT)
+        self.target = self.cell.place_target(self.scene, self.held, self.place_class)
+        self.high = max(cfg.transport_height, self.cell.transport_height)
+        self.T_over = tool_down_pose(np.array([*self.target.xy, self.high]), self.yaw)
+        self.motion.move(self.phase, self.suction.tcp_for_tip(self.T_over), cfg.speed, require_reach=False)
+
+    def place(self) -> None:
+        T_release = self.T_over.copy()
+        T_release[2, 3] = min(self.target.release_z, self.high)
+        self.motion.move(self.phase, self.suction.tcp_for_tip(T_release), self.cfg.approach_speed * 2,
+                         require_reach=False)
+        self.ex.watch = None
+        self.suction.release()
+        self.motion.wait(self.phase, SUCTION_RELEASE_S)
+        failure = self.cell.judge_place(self.scene, self.held)
+        if failure:
+            raise Failure(Outcome.PLACE_FAIL, failure)
+        self.attempt.reason = "lifted out, held and placed"
+        self.done = True  # the needle gripper's attempt ends over the place target
