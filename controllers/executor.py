@@ -28,7 +28,7 @@ from controllers.tools.suction import Suction, SuctionAttempt
 from detector.candidates import GraspPose
 from sim import robot
 from sim.errors import SimulationInvalid
-from sim.scene import Scene, check_simulation
+from sim.scene import Scene, check_simulation, step_physics
 
 PHASES = (Phase.PREGRASP, Phase.APPROACH, Phase.CLOSE, Phase.LIFT, Phase.HOLD, Phase.TRANSPORT, Phase.PLACE,
           Phase.RETREAT)
@@ -94,9 +94,8 @@ class GraspExecutor:
         """One control period of physics, then the checks: a blow-up, a collision, the phase's timeout,
         the hold being watched."""
         m, d = self.scene.model, self.scene.data
-        for _ in range(self.n_sub):
-            mujoco.mj_step(m, d)
         try:
+            step_physics(m, d, self.n_sub, f"in {phase.value}")
             check_simulation(m, d, f"in {phase.value}")
         except SimulationInvalid as e:
             raise Failure(Outcome.SIM_INVALID, str(e)) from None

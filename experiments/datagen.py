@@ -18,7 +18,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from controllers.start_pose import make_scene
@@ -30,6 +29,7 @@ from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
 from sim.files import write_fault, write_json_atomic
 from sim.labels import ground_truth
+from sim.scene import step_physics
 
 FRAME_DT = 1.0 / 30.0
 SPLIT_MODES = ("sequence", "object")
@@ -152,8 +152,7 @@ class _SequenceWriter:
         n_sub = max(1, int(round(FRAME_DT / m.opt.timestep)))
         for k in range(self.spec.frames_in(sequence)):
             if k:
-                for _ in range(n_sub):
-                    mujoco.mj_step(m, d)
+                step_physics(m, d, n_sub, f"simulating sequence {sequence}")
             frame = scene.observe()
             labels = ground_truth(scene, frame, scene.camera)
             origin = {"scene_seed": scene_seed, "seed_stream": stream, "scene_key": scene_key(self.spec.scene,

@@ -13,7 +13,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from controllers.attempt import act, perceive
@@ -32,7 +31,7 @@ from experiments.workers import run_parallel
 from sim import files
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
-from sim.scene import Scene
+from sim.scene import Scene, step_physics
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -84,9 +83,6 @@ class TrialRunner:
             row.calibration = calibration.to_dict()
         try:
             scene.reset(seed)
-        except SimulationInvalid as e:
-            row.judged(Outcome.SIM_INVALID, str(e))
-        else:
             row.draws = scene.draws
             self.proposer.reset(proposer_seed(seed))
             perception = perceive(scene, self.proposer, calibration)
@@ -94,6 +90,9 @@ class TrialRunner:
                 target = intended_part(perception.candidates[0], perception.truth)
                 if target is not None:
                     row.jitter_px = self._jitter(perception, calibration, target)
+        except SimulationInvalid as e:  # settling, or the look-ahead of the jitter pass, blew up
+            row.judged(Outcome.SIM_INVALID, str(e))
+        else:
             recorder = TrialVideo(scene, video) if video is not None else None
             try:
                 act(scene, GraspExecutor(scene, self.ik), perception, row, estimated, on_step=recorder)
@@ -120,8 +119,7 @@ class TrialRunner:
         steps = max(1, int(round(1.0 / 30.0 / m.opt.timestep)))
         try:
             for _ in range(JITTER_FRAMES - 1):
-                for _ in range(steps):
-                    mujoco.mj_step(m, d)
+                step_physics(m, d, steps, "measuring jitter")
                 later = perceive(scene, self.proposer, calibration)
                 centre = next(lab for lab in later.truth.labels if lab.instance == target).center_uv
                 near = [np.array([c.u, c.v]) for c in later.candidates]

@@ -209,6 +209,16 @@ def _add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray) -
 CLUTTER_KINDS = ("label", "cable")
 
 
+def step_physics(m: mujoco.MjModel, d: mujoco.MjData, steps: int, when: str) -> None:
+    """`steps` MuJoCo steps.  A fatal MuJoCo error (an exploding contact set overflowing the arena,
+    mj_stackAlloc) is SimulationInvalid, as a blow-up is: the state is beyond what the model can hold."""
+    try:
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+    except mujoco.FatalError as e:
+        raise SimulationInvalid(f"simulation failed while {when}: {str(e).splitlines()[0]}") from None
+
+
 def check_simulation(m: mujoco.MjModel, d: mujoco.MjData, when: str) -> None:
     """Raise SimulationInvalid where the state is non-finite or MuJoCo warned (it then resets the state
     itself, which would otherwise pass for parts at rest)."""
@@ -448,7 +458,7 @@ class Scene:
             d.qvel[lin[0]] = np.inf  # fault injection (tests): the next step's state is non-finite
         t0, still = d.time, 0
         while d.time - t0 < self.config.settle_s:
-            mujoco.mj_step(m, d)
+            step_physics(m, d, 1, "settling")
             check_simulation(m, d, "settling")
             moving = np.abs(d.qvel[lin] - v_surface).max() > lin_tol or \
                 (ang.size and np.abs(d.qvel[ang]).max() > ang_tol)

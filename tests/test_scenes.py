@@ -151,3 +151,17 @@ def test_surface_randomization_changes_the_look_not_the_layout():
     assert np.array_equal(frames[1].rgb, frames[2].rgb)  # reproducible
     floor = frames[0].seg < 0
     assert np.abs(frames[0].rgb[floor].astype(int) - frames[1].rgb[floor].astype(int)).mean() > 10
+
+
+def test_an_arena_overflow_is_a_sim_invalid_not_a_crash():
+    """MuJoCo's fatal error when an exploding contact set overflows the arena (soak: bin-dense-v0 trial 202 of
+    seed 0 while settling) is SimulationInvalid, which trials record as SIM_INVALID."""
+    from sim.errors import SimulationInvalid
+    from sim.scene import step_physics
+
+    boxes = "".join(f'<body pos="0 0 {0.01 * i}"><freejoint/><geom type="box" size=".05 .05 .05"/></body>'
+                    for i in range(30))
+    m = mujoco.MjModel.from_xml_string(f'<mujoco><size memory="40K"/><worldbody><geom type="plane" size="1 1 .1"/>'
+                                       f"{boxes}</worldbody></mujoco>")
+    with pytest.raises(SimulationInvalid, match="simulation failed while settling: mj_stackAlloc"):
+        step_physics(m, mujoco.MjData(m), 10, "settling")
