@@ -27,14 +27,17 @@ def test_summary_counts_failures_by_reason_and_class():
     assert s["seconds_per_trial"] == 1.5
 
 
-def test_rows_append_and_torn_line_is_cut(tmp_path):
+def test_a_torn_row_is_left_out_by_reading_and_cut_off_by_the_next_append(tmp_path):
     path = tmp_path / "rows.jsonl"
     append_row(path, {"trial": 0})
     append_row(path, {"trial": 1})
     with open(path, "a") as f:
         f.write('{"trial": 2')
+    before = path.read_bytes()
     assert [r["trial"] for r in read_rows(path)] == [0, 1]
-    assert path.read_text().endswith("\n")
+    assert path.read_bytes() == before  # reading never writes
+    append_row(path, {"trial": 2})
+    assert [r["trial"] for r in read_rows(path)] == [0, 1, 2] and path.read_text().count("\n") == 3
 
 
 def test_paired_comparison_matches_hand_counts_and_says_inconclusive():

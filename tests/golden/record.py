@@ -12,6 +12,7 @@ import json
 import sys
 from pathlib import Path
 
+import torch
 from tqdm import tqdm
 
 HERE = Path(__file__).parent
@@ -30,6 +31,7 @@ def golden_spec(scene: str, proposer: str) -> TrialSpec:
 
 
 def main() -> None:
+    torch.set_num_threads(1)  # as in worker processes and in the test suite: oneDNN's sums depend on the threads
     rows = []
     for scene, proposer, n in RUNS:
         runner = TrialRunner(golden_spec(scene, proposer))
