@@ -27,7 +27,7 @@ from controllers.tools.fingers import FingerAttempt, Fingers
 from controllers.tools.suction import Suction, SuctionAttempt
 from detector.candidates import GraspPose
 from sim import robot
-from sim.errors import SimulationInvalid
+from sim.errors import ConfigError, SimulationInvalid
 from sim.scene import Scene, check_simulation, step_physics
 
 PHASES = (Phase.PREGRASP, Phase.APPROACH, Phase.CLOSE, Phase.LIFT, Phase.HOLD, Phase.TRANSPORT, Phase.PLACE,
@@ -67,10 +67,10 @@ class ExecutorConfig:
 
     def __post_init__(self) -> None:
         if self.lift_height < RISE_M:
-            raise ValueError(f"lift_height must be >= {RISE_M} m (the success definition), got {self.lift_height}")
+            raise ConfigError(f"lift_height must be >= {RISE_M} m (the success definition), got {self.lift_height}")
         if min(self.pregrasp_height, self.hold_s, self.speed, self.approach_speed, self.close_s,
                self.control_dt, self.waypoint_step) <= 0:
-            raise ValueError("ExecutorConfig heights, speeds and times must be positive")
+            raise ConfigError("ExecutorConfig heights, speeds and times must be positive")
 
 
 class GraspExecutor:

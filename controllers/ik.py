@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import mink
 import numpy as np
 
+from sim.errors import ConfigError
 from sim.robot import ARM_JOINTS, TCP_SITE, robot_model
 
 
@@ -27,7 +28,7 @@ class IKConfig:
 
     def __post_init__(self) -> None:
         if self.dt <= 0 or self.max_iters < 1 or self.pos_tol <= 0 or self.rot_tol <= 0:
-            raise ValueError("IKConfig needs dt > 0, max_iters >= 1 and positive tolerances")
+            raise ConfigError("IKConfig needs dt > 0, max_iters >= 1 and positive tolerances")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from controllers.ik import ArmIK
 from sim import robot
 from sim.cells import make_workcell
 from sim.config import SceneConfig
+from sim.errors import ConfigError
 from sim.poses import tool_down_pose
 from sim.scene import Scene, start_tcp
 
@@ -45,9 +46,9 @@ def start_qpos(config: SceneConfig) -> np.ndarray:
         return home
     q = _solve(config.robot, position, home)
     if q is None:
-        raise ValueError(f"robot {config.robot} cannot reach the start pose of the {config.workcell} cell "
-                         f"({np.round(position, 3).tolist()} m; camera_mount={config.camera_mount}); use another "
-                         "robot or camera_mount")
+        raise ConfigError(f"robot {config.robot} cannot reach the start pose of the {config.workcell} cell "
+                          f"({np.round(position, 3).tolist()} m; camera_mount={config.camera_mount}); use another "
+                          "robot or camera_mount")
     return q
 
 

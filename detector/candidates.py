@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.errors import ConfigError
+
 TOOLS = ("fingers", "suction")
 DETECTION_FLOOR = 0.001  # detections for mAP: every box scored above this ...
 MAX_DETECTIONS = 300  # ... at most this many per image (as COCO-style evaluations of YOLO detectors take them)
@@ -54,9 +56,9 @@ class GraspCandidate:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.u) and np.isfinite(self.v) and np.isfinite(self.angle)):
-            raise ValueError(f"grasp candidate has a non-finite centre or angle: {self.u}, {self.v}, {self.angle}")
+            raise ConfigError(f"grasp candidate has a non-finite centre or angle: {self.u}, {self.v}, {self.angle}")
         if self.width_px <= 0:
-            raise ValueError(f"grasp candidate width_px must be > 0, got {self.width_px}")
+            raise ConfigError(f"grasp candidate width_px must be > 0, got {self.width_px}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -74,6 +76,6 @@ class GraspPose:
 
     def __post_init__(self) -> None:
         if self.tool not in TOOLS:
-            raise ValueError(f"tool {self.tool!r} is not one of {TOOLS}")
+            raise ConfigError(f"tool {self.tool!r} is not one of {TOOLS}")
         if self.T_world_grasp.shape != (4, 4) or not np.all(np.isfinite(self.T_world_grasp)):
-            raise ValueError("T_world_grasp must be a finite (4, 4) matrix")
+            raise ConfigError("T_world_grasp must be a finite (4, 4) matrix")

@@ -20,6 +20,7 @@ from detector.classical.support import fill_dropout_holes, fit_support_plane, he
 from detector.footprint import column_tops
 from sim.camera import backproject, horizontal_axis
 from sim.catalog import CLASS_NAMES
+from sim.errors import ConfigError
 from sim.observation import Observation
 from sim.robot import JAW_MARGIN_M
 
@@ -33,7 +34,7 @@ class ClassicalProposer:
     def __init__(self, *, min_height: float = 0.0007, max_height: float = 0.03, min_area_px: int = 20,
                  seed: int = 0) -> None:
         if not 0 < min_height < max_height:
-            raise ValueError(f"need 0 < min_height < max_height, got {min_height}, {max_height}")
+            raise ConfigError(f"need 0 < min_height < max_height, got {min_height}, {max_height}")
         self.min_height, self.max_height, self.min_area_px, self.seed = min_height, max_height, min_area_px, seed
 
     def reset(self, seed: int) -> None:

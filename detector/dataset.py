@@ -27,6 +27,7 @@ import numpy as np
 
 from sim.camera import Frame
 from sim.catalog import CLASS_NAMES
+from sim.errors import DatasetError
 from sim.files import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
 from sim.labels import PartLabel
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
@@ -34,10 +35,6 @@ from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 SPLITS = ("train", "val", "test")
 MIN_LABELED_VISIBILITY = 0.35
 FREE_JAW_RECT_ANGLES = np.deg2rad([0.0, 45.0, 90.0, 135.0])
-
-
-class DatasetError(ValueError):
-    """A dataset folder that is missing, corrupt or inconsistent."""
 
 
 def frame_id(sequence: int, index: int) -> str:

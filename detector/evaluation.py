@@ -22,6 +22,7 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from detector.candidates import MAX_DETECTIONS
+from sim.errors import ConfigError
 from sim.labels import SMALL_AREA_RATIO
 
 SIZE_BINS_PX = (8, 16, 32, 64)
@@ -53,7 +54,7 @@ def _ap(precision: np.ndarray) -> float:
 def coco_metrics(gt: dict, detections: list[dict]) -> dict:
     """COCO box metrics of detections [{image_id, category_id, bbox [x, y, w, h], score}]."""
     if not gt["annotations"]:
-        raise ValueError("the ground truth has no annotations to evaluate against")
+        raise ConfigError("the ground truth has no annotations to evaluate against")
     if not detections:
         zero = {"map50": 0.0, "map50_95": 0.0, "ap_small": 0.0, "ap_rho_small": 0.0, "recall_small": 0.0,
                 "recall50": 0.0, "ap_by_size": {}, "pr_curve": {}}
@@ -66,7 +67,7 @@ def coco_metrics(gt: dict, detections: list[dict]) -> dict:
     # detections'), range box area < 0.01 * H * W.
     sizes = {(im["width"], im["height"]) for im in gt["images"]}
     if len(sizes) != 1:
-        raise ValueError(f"rho needs one image size per dataset, found {sorted(sizes)}")
+        raise ConfigError(f"rho needs one image size per dataset, found {sorted(sizes)}")
     (width, height), = sizes
     gt_box = copy.deepcopy(gt)
     for a in gt_box["annotations"]:

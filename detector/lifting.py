@@ -17,7 +17,7 @@ from detector.candidates import GraspCandidate, GraspPose
 from detector.classical.suction import suction_pose
 from detector.footprint import column_tops
 from sim.camera import backproject, horizontal_axis
-from sim.errors import NoDepthError
+from sim.errors import ConfigError, NoDepthError
 from sim.observation import Observation
 from sim.poses import tool_down_pose
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
@@ -38,7 +38,7 @@ class LiftConfig:
 
     def __post_init__(self) -> None:
         if self.opening_margin < 0 or self.max_grasp_depth <= 0 or min(self.pad_size) <= 0:
-            raise ValueError("LiftConfig needs opening_margin >= 0, max_grasp_depth > 0 and positive pad_size")
+            raise ConfigError("LiftConfig needs opening_margin >= 0, max_grasp_depth > 0 and positive pad_size")
 
 
 SUCTION_DISC_M = 0.02  # radius of the surface patch taken when a suction candidate has no mask, m

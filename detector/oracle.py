@@ -20,6 +20,7 @@ import numpy as np
 from detector.candidates import GraspCandidate
 from detector.footprint import column_tops
 from sim.camera import horizontal_axis
+from sim.errors import ConfigError
 from sim.labels import PartLabel
 from sim.observation import Observation, Truth
 from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
@@ -38,7 +39,7 @@ class OracleProposer:
 
     def __init__(self, *, noise_px: float = 0.0, seed: int = 0) -> None:
         if not 0 <= noise_px <= 100:  # NaN fails too
-            raise ValueError(f"noise_px must be 0-100 px, got {noise_px}")
+            raise ConfigError(f"noise_px must be 0-100 px, got {noise_px}")
         self.noise_px = noise_px
         self.rng = np.random.default_rng(seed)
 

@@ -11,6 +11,7 @@ from typing import Protocol
 import numpy as np
 
 from detector.candidates import GraspCandidate
+from sim.errors import ConfigError
 from sim.observation import Observation, Truth, sealed
 
 
@@ -64,7 +65,7 @@ class _Registered:
     def options(self, kwargs: dict) -> dict:
         taken = sorted(set(kwargs) & set(self.fixed))
         if taken:
-            raise ValueError(f"proposer option {taken[0]} is fixed by the proposer's name")
+            raise ConfigError(f"proposer option {taken[0]} is fixed by the proposer's name")
         return {**self.fixed, **self.defaults, **kwargs}
 
     def __call__(self, **kwargs) -> Proposer:
@@ -92,12 +93,12 @@ def check_proposer(name: str, kwargs: dict) -> None:
     """That `name` is registered and takes these options, without building it (no weights are loaded); the
     error names the valid names or options.  The values are checked when the proposer is built."""
     if "privileged" in kwargs:
-        raise ValueError("privileged is not a proposer option: only the oracle receives ground truth, and it "
-                         "declares so itself")
+        raise ConfigError("privileged is not a proposer option: only the oracle receives ground truth, and it "
+                          "declares so itself")
     try:
         factory = PROPOSERS[name]
     except KeyError:
-        raise ValueError(f"unknown proposer {name!r}; valid: {', '.join(PROPOSERS)}") from None
+        raise ConfigError(f"unknown proposer {name!r}; valid: {', '.join(PROPOSERS)}") from None
     target, options = (factory.cls(), factory.options(kwargs)) if isinstance(factory, _Registered) else \
         (factory, kwargs)
     signature = inspect.signature(target)
@@ -106,8 +107,8 @@ def check_proposer(name: str, kwargs: dict) -> None:
     except TypeError:
         valid = [p for p in signature.parameters if p not in getattr(factory, "fixed", {}) and p != "self"]
         unknown = sorted(set(kwargs) - set(signature.parameters))
-        raise ValueError(f"proposer {name} has no option {unknown[0] if unknown else sorted(kwargs)!r}; valid: "
-                         f"{', '.join(valid) or 'none'}") from None
+        raise ConfigError(f"proposer {name} has no option {unknown[0] if unknown else sorted(kwargs)!r}; valid: "
+                          f"{', '.join(valid) or 'none'}") from None
 
 
 def describe(proposer: Proposer) -> dict:

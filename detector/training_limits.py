@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from sim.errors import ConfigError
+
 TRAINING_LIMITS = {"epochs": (1, 10_000), "batch": (1, 1024), "crop": (64, 2048), "iters": (1, 1_000_000),
                    "val_frames": (1, 1_000_000), "folds": (0, 20), "pairs": (0, 512)}
 CLI_NAMES = {"crop": "--imgsz", "val_frames": "--val-frames"}  # the option of a field where it differs
@@ -12,6 +14,6 @@ def check_training_options(config) -> None:
     for name, (low, high) in TRAINING_LIMITS.items():
         value = getattr(config, name, None)
         if value is not None and not low <= value <= high:
-            raise ValueError(f"{CLI_NAMES.get(name, '--' + name)} must be {low}-{high:,}, got {value:,}")
+            raise ConfigError(f"{CLI_NAMES.get(name, '--' + name)} must be {low}-{high:,}, got {value:,}")
     if config.crop % 32:
-        raise ValueError(f"--imgsz must be a multiple of 32, got {config.crop}")
+        raise ConfigError(f"--imgsz must be a multiple of 32, got {config.crop}")

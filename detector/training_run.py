@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from sim.errors import WeightsError
+
 
 def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn.Module, optimizer,
                     rng: np.random.Generator) -> dict | None:
@@ -20,17 +22,17 @@ def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn
     if not last.exists():
         return None
     if not resume:
-        raise ValueError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
+        raise WeightsError(f"{out} holds a training run; pass --resume to continue it or use a new --out")
     try:
         with warnings.catch_warnings():  # torch warns about foreign pickles before refusing them: one line only
             warnings.simplefilter("ignore")
             ck = torch.load(last, map_location="cpu", weights_only=True)
         ck["train_config"], ck["model"], ck["optimizer"]  # noqa: B018  (the keys a checkpoint has)
     except Exception as e:  # a torn or foreign file: unpickling, zip or key errors alike
-        raise ValueError(f"{last} is not a readable binpick checkpoint ({type(e).__name__}); delete it to train "
-                         "from the start") from None
+        raise WeightsError(f"{last} is not a readable binpick checkpoint ({type(e).__name__}); delete it to train "
+                           "from the start") from None
     if ck["train_config"] != train_config:
-        raise ValueError(f"{out} holds a run with another training config; use a new --out")
+        raise WeightsError(f"{out} holds a run with another training config; use a new --out")
     model.load_state_dict(ck["model"])
     optimizer.load_state_dict(ck["optimizer"])
     rng.bit_generator.state = ck["sample_rng"]

@@ -13,6 +13,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from sim.errors import WeightsError
+
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 YOLO, MSGD = "binpick-yolo-1", "binpick-msgd-1"
 
@@ -43,30 +45,30 @@ def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
     a missing, foreign, corrupt or other-kind file is a ValueError."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"no weights at {path}; train them with `binpick train` (see README)")
+        raise WeightsError(f"no weights at {path}; train them with `binpick train` (see README)")
     try:
         with warnings.catch_warnings():  # torch warns about foreign pickles before refusing them: one line only
             warnings.simplefilter("ignore")
             blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for a damaged file
-        raise ValueError(f"{path} is not a readable weights file ({type(e).__name__})") from None
+        raise WeightsError(f"{path} is not a readable weights file ({type(e).__name__})") from None
     builders = _builders()
     if not isinstance(blob, dict) or blob.get("format") not in builders:
-        raise ValueError(f"{path} is not a binpick detector weights file (formats {', '.join(builders)})")
+        raise WeightsError(f"{path} is not a binpick detector weights file (formats {', '.join(builders)})")
     if blob["format"] != kind:
-        raise ValueError(f"{path} holds a {blob['format']} network, not a {kind} one")
+        raise WeightsError(f"{path} holds a {blob['format']} network, not a {kind} one")
     bad = [k for k, v in blob.get("state_dict", {}).items() if torch.is_tensor(v) and v.is_floating_point()
            and not bool(torch.isfinite(v).all())]
     if bad:
-        raise ValueError(f"{path} holds non-finite weights ({len(bad)} tensors, e.g. {bad[0]}): a diverged training; "
-                         "use an earlier checkpoint")
+        raise WeightsError(f"{path} holds non-finite weights ({len(bad)} tensors, e.g. {bad[0]}): a diverged training; "
+                           "use an earlier checkpoint")
     missing = [k for k in ("config", "state_dict") if k not in blob]
     if missing:
-        raise ValueError(f"{path} has no {' and no '.join(missing)}: not a complete weights file")
+        raise WeightsError(f"{path} has no {' and no '.join(missing)}: not a complete weights file")
     try:
         model = builders[kind](blob["config"])
         model.load_state_dict(blob["state_dict"])
     except (RuntimeError, TypeError, ValueError) as e:
-        raise ValueError(f"{path} does not fit its own config: {str(e).splitlines()[0]}") from None
+        raise WeightsError(f"{path} does not fit its own config: {str(e).splitlines()[0]}") from None
     model.weights_extra = blob.get("extra", {})  # how it was trained: epoch, metrics, train_config
     return model.eval()

@@ -2,7 +2,9 @@
 calibrate | bench` (one module per verb in experiments/commands/, shared options in cli_options.py).
 
 Bad input ends with one line on stderr naming the problem and the valid choices, and
-exit code 2; results already written are never touched by a refused run.
+exit code 2; a simulation that fails, a dead worker or a proposer reaching for ground truth, one line and
+exit 1; anything else is a bug and shows its traceback.  Results already written are never touched by a
+refused run.
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ import os
 import signal
 import sys
 
-from sim.errors import BinpickError
+from sim.errors import BinpickError, ConfigError, FileFormatError, RunFolderError
+
+BAD_INPUT = (ConfigError, FileFormatError, RunFolderError)  # exit 2; the rest of the tree: exit 1
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,16 +47,13 @@ def main(argv: list[str] | None = None) -> int:
     run = next(c.run for c in COMMANDS if c.NAME == args.command)
     try:
         return run(args)
-    except ValueError as e:
-        print(f"binpick: error: {e}", file=sys.stderr)
-        return 2
     except OSError as e:  # a path that cannot be read or written: the path and the reason, without "[Errno N]"
         where = f"{e.filename}: " if e.filename else ""
         print(f"binpick: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
-    except BinpickError as e:  # not bad input: the simulation itself failed (a blow-up), or a proposer peeked
+    except BinpickError as e:  # binpick's own errors (sim/errors.py); anything else is a bug: its traceback
         print(f"binpick: error: {e}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(e, BAD_INPUT) else 1
     except KeyboardInterrupt:
         print("binpick: interrupted; finished trials are saved, rerun with --resume", file=sys.stderr)
         return 130

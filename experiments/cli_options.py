@@ -7,6 +7,8 @@ import argparse
 import os
 from pathlib import Path
 
+from sim.errors import ConfigError
+
 
 class Number:
     """argparse type of every numeric option: an int (or a float) within [low, high], checked while parsing,
@@ -75,7 +77,7 @@ def pairs(items: list[str], what: str) -> dict[str, str]:
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name:
-            raise ValueError(f"{what} expects name=value, got {item!r}")
+            raise ConfigError(f"{what} expects name=value, got {item!r}")
         out[name.strip()] = value.strip()
     return out
 
@@ -104,4 +106,4 @@ def bool_or_number(name: str, value: str, flag: str) -> bool | int | float:
     try:
         return int(value) if value.lstrip("-").isdigit() else float(value)
     except ValueError:
-        raise ValueError(f"{flag} {name} expects true, false or a number, got {value!r}") from None
+        raise ConfigError(f"{flag} {name} expects true, false or a number, got {value!r}") from None

@@ -26,7 +26,7 @@ from experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
 from experiments.results import check_count, check_seed, claimed, run_lock
 from experiments.workers import run_parallel
 from sim.config import SceneConfig, scene_key
-from sim.errors import SimulationInvalid
+from sim.errors import ConfigError, SimulationInvalid
 from sim.files import write_fault, write_json_atomic
 from sim.labels import ground_truth
 from sim.scene import step_physics
@@ -55,11 +55,11 @@ class DatagenSpec:
         check_count(self.frames, "--frames", 1, MAX_FRAMES)
         check_count(self.sequence_length, "--sequence-length", 1, MAX_SEQUENCE_LENGTH)
         if len(self.split_ratios) != 3 or min(self.split_ratios) < 0 or sum(self.split_ratios) == 0:
-            raise ValueError(f"splits must be three non-negative weights like 7:1:2, got {self.split_ratios}")
+            raise ConfigError(f"splits must be three non-negative weights like 7:1:2, got {self.split_ratios}")
         if self.split_mode not in SPLIT_MODES:
-            raise ValueError(f"split_mode {self.split_mode!r} is unknown; valid: {', '.join(SPLIT_MODES)}")
+            raise ConfigError(f"split_mode {self.split_mode!r} is unknown; valid: {', '.join(SPLIT_MODES)}")
         if self.split_mode == "object" and len(self.scene_config.part_types) < 3:
-            raise ValueError("an object-wise split needs at least 3 part types")
+            raise ConfigError("an object-wise split needs at least 3 part types")
 
     @property
     def sequences(self) -> int:

@@ -36,6 +36,7 @@ from controllers.start_pose import make_scene
 from detector.candidates import GraspCandidate
 from sim.catalog import CLASS_NAMES
 from sim.config import SceneConfig, scene_config
+from sim.errors import ConfigError
 from sim.observation import capture
 
 
@@ -59,7 +60,7 @@ class BinPickEnv(gym.Env):
         base = config or scene_config(scene)
         self.config = base.replace(**overrides) if overrides else base
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
+            raise ConfigError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.render_mode, self.privileged, self.scene_id = render_mode, bool(privileged), scene
         self.max_attempts = max_attempts or self.config.parts
         H, W = self.config.height, self.config.width
@@ -110,7 +111,7 @@ class BinPickEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (5,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be 5 finite numbers (u, v, angle, width_px, class_id), got {action!r}")
+            raise ConfigError(f"action must be 5 finite numbers (u, v, angle, width_px, class_id), got {action!r}")
         a = np.clip(a, self.action_space.low, self.action_space.high)
         candidate = GraspCandidate(u=a[0], v=a[1], angle=a[2], width_px=a[3], score=1.0, class_id=int(round(a[4])))
         perception = perceive(self.scene, _ActionProposer(candidate), captured=self._captured)

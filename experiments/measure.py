@@ -16,6 +16,7 @@ from detector.classical.box_segment import box_mask, mask_iou
 from detector.classical.depth_repair import repair_depth
 from detector.evaluation import angle_difference
 from sim.config import SceneConfig
+from sim.errors import ConfigError
 from sim.labels import ground_truth
 
 ANGLES_DEG = (45, 90, 135, 180)
@@ -124,7 +125,7 @@ def measure_anchor_matching(data, frames: int = 10, seed: int = 0) -> dict:
     from detector.msgd.model import MSGD
 
     if data is None:
-        raise ValueError("measure anchors needs --data DIR (a `binpick datagen` dataset)")
+        raise ConfigError("measure anchors needs --data DIR (a `binpick datagen` dataset)")
     root = Path(data)
     ids = [fid for split in dataset.read_splits(root).values() for fid in split][:frames]
     recs = [dataset.read_record(root, fid) for fid in ids]

@@ -9,6 +9,7 @@ import math
 from scipy.stats import binomtest
 
 from experiments.metrics import wilson_interval
+from sim.errors import ConfigError
 
 
 def paired_comparison(rows_a: list[dict], rows_b: list[dict]) -> dict:
@@ -20,7 +21,7 @@ def paired_comparison(rows_a: list[dict], rows_b: list[dict]) -> dict:
     pairs = [(r["success"], b_by[(r["trial"], r["seed"])]) for r in rows_a if (r["trial"], r["seed"]) in b_by]
     n = len(pairs)
     if n == 0:
-        raise ValueError("the two runs share no trial (index and seed): a paired comparison needs the same seeds")
+        raise ConfigError("the two runs share no trial (index and seed): a paired comparison needs the same seeds")
     both = sum(a and b for a, b in pairs)
     a_only = sum(a and not b for a, b in pairs)
     b_only = sum(b and not a for a, b in pairs)

@@ -28,6 +28,7 @@ from experiments.metrics import wilson_interval
 from experiments.paired import paired_comparison
 from experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
 from experiments.results import run_rows
+from sim.errors import ConfigError
 from sim.files import read_json
 
 TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold")
@@ -48,7 +49,7 @@ def _before(path: Path | None) -> dict[tuple[str, str], str]:
             rows = list(csv.DictReader(f))
         return {(r["proposer"], r["scene"]): f"{float(r['success %']):.1f}% ({r['95% CI']}%)" for r in rows}
     except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError):
-        raise ValueError(f"--before {path} is not a report's closed_loop.csv (columns {', '.join(columns)})") from None
+        raise ConfigError(f"--before {path} is not a report's closed_loop.csv (columns {', '.join(columns)})") from None
 
 
 def scenes(runs: list[dict], before: Path | None = None) -> str:
@@ -116,7 +117,7 @@ def by_draw(runs: list[dict], draw: str = "light") -> str:
         rows += [[_name(s), f"`{s['setting']}`", f"{level:g}", _rate(sum(v), len(v))]
                  for level, v in sorted(groups.items(), reverse=True)]
     if not rows:
-        raise ValueError(f"no row of these runs records a {draw} draw (runs made before rows held their draws)")
+        raise ConfigError(f"no row of these runs records a {draw} draw (runs made before rows held their draws)")
     return markdown_table(head, rows)
 
 
@@ -137,15 +138,15 @@ def detection(evals: list[dict]) -> str:
 def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> str:
     """One README table from run folders (in the order given)."""
     if table not in TABLES:
-        raise ValueError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
+        raise ConfigError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
     if table in ("detection", "threshold"):
         evals = [read_json(d / "metrics.json", "an eval's metrics") for d in dirs if (d / "metrics.json").is_file()]
         if not evals:
-            raise ValueError("none of these folders holds an eval run (metrics.json)")
+            raise ConfigError("none of these folders holds an eval run (metrics.json)")
         return detection(evals) if table == "detection" else markdown_table(*at_threshold_rows(evals))
     runs = [trial_run(d) for d in dirs if (d / "summary.json").is_file()]
     if not runs:
-        raise ValueError("none of these folders holds a trial run (summary.json)")
+        raise ConfigError("none of these folders holds a trial run (summary.json)")
     if table == "scenes":
         return scenes(runs, before)
     if table == "light":

@@ -19,6 +19,7 @@ from detector.plots import plt
 from experiments.metrics import summarize
 from experiments.results import run_rows
 from sim.config import SCENES
+from sim.errors import ConfigError
 from sim.files import read_json, write_text_atomic
 
 REASONS = tuple(o.value for o in Outcome if not o.is_success)
@@ -55,8 +56,8 @@ def trial_run(d: Path) -> dict:
     summary = read_json(d / "summary.json", "a trial summary", hint="; rerun the trials with --resume")
     missing = [k for k in ("scene", "proposer") if k not in summary]
     if missing:
-        raise ValueError(f"{d / 'summary.json'} is not a trial summary (no {', '.join(missing)}); rerun the trials "
-                         "with --resume")
+        raise ConfigError(f"{d / 'summary.json'} is not a trial summary (no {', '.join(missing)}); rerun the trials "
+                          "with --resume")
     rows = run_rows(d)
     if rows:
         summary = summarize(sorted(rows, key=lambda r: r["trial"])) | {k: summary[k] for k in NAMING if k in summary}
@@ -80,8 +81,8 @@ def _load(dirs: list[Path]) -> tuple[list[dict], list[dict], list[dict]]:
                                  "data": ", ".join(Path(p).name for p in train["data"]),
                                  "recipe": f"{train['epochs']} epochs x {train['iters']} iters"})
         else:
-            raise ValueError(f"{d} holds no trial run (summary.json), eval (metrics.json) or cross-validation "
-                             f"fold (fold.json)")
+            raise ConfigError(f"{d} holds no trial run (summary.json), eval (metrics.json) or cross-validation "
+                              f"fold (fold.json)")
     return trials, evals, folds
 
 

@@ -13,18 +13,19 @@ from pathlib import Path
 
 from experiments.limits import MAX_SEED
 from sim.config import without_fault_events
+from sim.errors import RunFolderError
 from sim.files import read_rows, write_bytes_atomic, write_json_atomic
 
 
 def check_seed(seed: int, what: str = "--seed") -> None:
     if not 0 <= seed <= MAX_SEED:
-        raise ValueError(f"{what} must be 0-{MAX_SEED}, got {seed}")
+        raise RunFolderError(f"{what} must be 0-{MAX_SEED}, got {seed}")
 
 
 def check_count(value: int, name: str, low: int, high: int) -> None:
     """A count option within its documented bounds, checked before any work starts."""
     if not low <= value <= high:
-        raise ValueError(f"{name} must be {low}-{high:,}, got {value:,}")
+        raise RunFolderError(f"{name} must be {low}-{high:,}, got {value:,}")
 
 
 @contextlib.contextmanager
@@ -43,8 +44,8 @@ def run_lock(out: Path):
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
             os.close(fd)
-            raise ValueError(f"{out} is in use by another binpick run (pid {holder}); wait for it to end or use "
-                             "another --out folder") from None
+            raise RunFolderError(f"{out} is in use by another binpick run (pid {holder}); wait for it to end or use "
+                                 "another --out folder") from None
         try:
             if os.stat(path).st_ino == os.fstat(fd).st_ino:
                 break
@@ -69,8 +70,8 @@ def trial_rows(path: Path) -> list[dict]:
     rows = read_rows(path)
     for k, r in enumerate(rows, start=1):
         if not (isinstance(r, dict) and isinstance(r.get("trial"), int) and "outcome" in r):
-            raise ValueError(f"{path} line {k} is not a trial row (it lacks 'trial' or 'outcome'); move the "
-                             "damaged file away or use a new --out folder")
+            raise RunFolderError(f"{path} line {k} is not a trial row (it lacks 'trial' or 'outcome'); move the "
+                                 "damaged file away or use a new --out folder")
     return rows
 
 
@@ -112,15 +113,16 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
         try:
             old = json.loads(path.read_text())
         except json.JSONDecodeError as e:
-            raise ValueError(f"{path} is corrupt: {e.msg} at line {e.lineno}") from None
+            raise RunFolderError(f"{path} is corrupt: {e.msg} at line {e.lineno}") from None
         if without_fault_events(old) != current:
             changed = sorted(k for k in current if old.get(k) != current[k])
-            raise ValueError(f"{out} holds a {what} made with another config (differs in: {', '.join(changed)}); "
-                             "use a new --out folder")
+            raise RunFolderError(f"{out} holds a {what} made with another config (differs in: {', '.join(changed)}); "
+                                 "use a new --out folder")
         if not resume:
-            raise ValueError(f"{out} already holds a {what}; pass --resume to continue it or use a new --out folder")
+            raise RunFolderError(f"{out} already holds a {what}; pass --resume to continue it or use a new --out "
+                                 "folder")
     elif any(p.name != "run.lock" for p in out.iterdir()):
-        raise ValueError(f"{out} is not empty and holds no {what}; use an empty or new --out folder")
+        raise RunFolderError(f"{out} is not empty and holds no {what}; use an empty or new --out folder")
     write_json_atomic(path, current)
 
 

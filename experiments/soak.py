@@ -26,9 +26,9 @@ from experiments import results
 from experiments.limits import MAX_SOAK_TRIALS, MAX_WORKERS
 from experiments.report import markdown_table
 from experiments.trials import TrialSpec, run_trials
-from experiments.workers import WorkerDied
 from sim import files
 from sim.config import SCENES, FaultConfig, scene_config
+from sim.errors import ConfigError, WorkerDied
 
 MONITOR_PERIOD_S = 0.5
 
@@ -138,7 +138,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
     results.check_seed(seed)
     for name, rate in (("--fault-rate", fault_rate), ("--kill-rate", kill_rate)):
         if not 0.0 <= rate <= 0.5:  # NaN fails too
-            raise ValueError(f"{name} must be a probability in [0, 0.5], got {rate}")
+            raise ConfigError(f"{name} must be a probability in [0, 0.5], got {rate}")
     config = {"soak_trials": trials, "seed": seed, "fault_rate": fault_rate, "kill_rate": kill_rate,
               "scenes": list(scene_ids)}
     events = out / "events.jsonl"

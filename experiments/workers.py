@@ -10,13 +10,9 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from sim.errors import BinpickError
+from sim.errors import WorkerDied
 
 IN_FLIGHT_PER_WORKER = 4
-
-
-class WorkerDied(BinpickError):
-    """A worker process ended without finishing its task (killed, out of memory, a crash in C code)."""
 
 
 def run_parallel(task: Callable, items: Iterable, workers: int, initializer: Callable, initargs: tuple,

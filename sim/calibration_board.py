@@ -8,6 +8,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from sim.errors import ConfigError
+
 MIN_VIEWS = 6  # board views a calibration needs
 MAX_VIEWS = 200  # --views: more adds nothing to a checkerboard calibration but minutes
 
@@ -35,7 +37,7 @@ def pattern_size() -> tuple[int, int]:
 def add_board(spec: mujoco.MjSpec, mount: str, table_point: np.ndarray) -> None:
     """Add the board held by the gripper (mount "gripper") or lying at `table_point` (mount "table")."""
     if mount not in ("gripper", "table"):
-        raise ValueError(f"calibration board mount must be 'gripper' or 'table', got {mount!r}")
+        raise ConfigError(f"calibration board mount must be 'gripper' or 'table', got {mount!r}")
     if spec.texture("checker") is None:
         spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
                          builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512, rgb1=[1, 1, 1],

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from sim.classes import BIT_PICK, BIT_TYPES, CLASS_NAMES, HOUSEHOLD_TYPES, class_id
+from sim.errors import ConfigError
 from sim.parts import PartType, Primitive, quat_about
 
 __all__ = ["CATALOG", "CLASS_NAMES", "PartType", "class_id", "part_type"]
@@ -262,7 +263,7 @@ def _build_catalog() -> dict[str, PartType]:
     ]
     for t in types:
         if t.class_name not in CLASS_NAMES:
-            raise ValueError(f"part type {t.name!r}: class {t.class_name!r} is not one of CLASS_NAMES")
+            raise ConfigError(f"part type {t.name!r}: class {t.class_name!r} is not one of CLASS_NAMES")
     return {t.name: t for t in types}
 
 
@@ -281,5 +282,5 @@ def part_type(name: str) -> PartType:
     try:
         return CATALOG[name]
     except KeyError:
-        raise ValueError(f"unknown part type {name!r}; valid: {', '.join(sorted(CATALOG))}") from None
+        raise ConfigError(f"unknown part type {name!r}; valid: {', '.join(sorted(CATALOG))}") from None
 

@@ -6,6 +6,8 @@ classes are appended, never reordered.
 
 from __future__ import annotations
 
+from sim.errors import ConfigError
+
 BIT_TYPES: tuple[str, ...] = ("PH2", "PH2L", "PH3", "PH3L", "CIC8", "CIC10", "1s", "2s", "3s", "7s", "PH1s", "PH2s")
 BIT_PICK: frozenset[str] = frozenset(BIT_TYPES[:6])  # S3: six picking targets, six to skip
 HOUSEHOLD_TYPES: tuple[str, ...] = ("tissue_pack", "cup", "stick", "glue_tube", "cream_jar", "cola_can")
@@ -20,4 +22,4 @@ def class_id(class_name: str) -> int:
     try:
         return CLASS_NAMES.index(class_name)
     except ValueError:
-        raise ValueError(f"unknown class {class_name!r}; valid: {', '.join(CLASS_NAMES)}") from None
+        raise ConfigError(f"unknown class {class_name!r}; valid: {', '.join(CLASS_NAMES)}") from None

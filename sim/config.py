@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
+from sim.errors import ConfigError
 from sim.robot import ROBOTS
 
 WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum")
@@ -59,22 +60,22 @@ class SensorConfig:
 
     def __post_init__(self) -> None:
         if self.model not in SENSOR_MODELS:
-            raise ValueError(f"unknown sensor model {self.model!r}; valid: {', '.join(SENSOR_MODELS)}")
+            raise ConfigError(f"unknown sensor model {self.model!r}; valid: {', '.join(SENSOR_MODELS)}")
         if not 0.0 <= self.depth_noise <= 0.05:
-            raise ValueError(f"sensor.depth_noise must be 0-0.05 m at 1 m, got {self.depth_noise}")
+            raise ConfigError(f"sensor.depth_noise must be 0-0.05 m at 1 m, got {self.depth_noise}")
         if not 0.0 <= self.depth_noise_power <= 3.0:
-            raise ValueError(f"sensor.depth_noise_power must be 0-3, got {self.depth_noise_power}")
+            raise ConfigError(f"sensor.depth_noise_power must be 0-3, got {self.depth_noise_power}")
         for name in ("edge_dropout", "specular_dropout"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"sensor.{name} must be a probability in [0, 1], got {getattr(self, name)}")
+                raise ConfigError(f"sensor.{name} must be a probability in [0, 1], got {getattr(self, name)}")
         if not 0.0 <= self.rgb_noise <= 64.0:
-            raise ValueError(f"sensor.rgb_noise must be 0-64 levels, got {self.rgb_noise}")
+            raise ConfigError(f"sensor.rgb_noise must be 0-64 levels, got {self.rgb_noise}")
         if not 0.0 <= self.rgb_shot <= 4.0:
-            raise ValueError(f"sensor.rgb_shot must be 0-4 (variance per level), got {self.rgb_shot}")
+            raise ConfigError(f"sensor.rgb_shot must be 0-4 (variance per level), got {self.rgb_shot}")
         if not 0 <= self.blur_px <= 31:
-            raise ValueError(f"sensor.blur_px must be 0-31 px, got {self.blur_px}")
+            raise ConfigError(f"sensor.blur_px must be 0-31 px, got {self.blur_px}")
         if not -0.5 <= self.distortion_k1 <= 0.5:
-            raise ValueError(f"sensor.distortion_k1 must be between -0.5 and 0.5, got {self.distortion_k1}")
+            raise ConfigError(f"sensor.distortion_k1 must be between -0.5 and 0.5, got {self.distortion_k1}")
 
     @property
     def active(self) -> bool:
@@ -110,7 +111,7 @@ def sensor_preset(name: str) -> SensorConfig:
     try:
         return SENSOR_PRESETS[name]
     except KeyError:
-        raise ValueError(f"unknown sensor preset {name!r}; valid: {', '.join(SENSOR_PRESETS)}") from None
+        raise ConfigError(f"unknown sensor preset {name!r}; valid: {', '.join(SENSOR_PRESETS)}") from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -133,11 +134,11 @@ class RandomizationConfig:
 
     def __post_init__(self) -> None:
         if any(not 0.0 <= x <= 4.0 for x in self.light_levels):
-            raise ValueError(f"randomize.light_levels must lie in [0, 4], got {self.light_levels}")
+            raise ConfigError(f"randomize.light_levels must lie in [0, 4], got {self.light_levels}")
         if not 0.0 <= self.light_dir_deg <= 60.0:
-            raise ValueError(f"randomize.light_dir_deg must be 0-60, got {self.light_dir_deg}")
+            raise ConfigError(f"randomize.light_dir_deg must be 0-60, got {self.light_dir_deg}")
         if not 0.0 <= self.camera_mm <= 50.0 or not 0.0 <= self.camera_deg <= 10.0:
-            raise ValueError("randomize.camera_mm must be 0-50 and randomize.camera_deg 0-10")
+            raise ConfigError("randomize.camera_mm must be 0-50 and randomize.camera_deg 0-10")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -163,11 +164,11 @@ class FaultConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.settle_blowup <= 1.0:
-            raise ValueError(f"fault.settle_blowup must be a probability in [0, 1], got {self.settle_blowup}")
+            raise ConfigError(f"fault.settle_blowup must be a probability in [0, 1], got {self.settle_blowup}")
         if self.worker_exit < -1:
-            raise ValueError(f"fault.worker_exit must be a trial index or -1 (none), got {self.worker_exit}")
+            raise ConfigError(f"fault.worker_exit must be a trial index or -1 (none), got {self.worker_exit}")
         if self.enospc < 0:
-            raise ValueError(f"fault.enospc must be a write count, 1 or more (0: none), got {self.enospc}")
+            raise ConfigError(f"fault.enospc must be a write count, 1 or more (0: none), got {self.enospc}")
 
     def settle_blows_up(self, scene_seed: int) -> bool:
         """Whether the scene of this seed is given a settle blow-up (a draw of its own from the seed)."""
@@ -217,47 +218,47 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
 
     def __post_init__(self) -> None:
         if self.workcell not in WORKCELL_NAMES:
-            raise ValueError(f"unknown workcell {self.workcell!r}; valid: {', '.join(WORKCELL_NAMES)}")
+            raise ConfigError(f"unknown workcell {self.workcell!r}; valid: {', '.join(WORKCELL_NAMES)}")
         if self.robot not in ROBOTS:
-            raise ValueError(f"unknown robot {self.robot!r}; valid: {', '.join(ROBOTS)}")
+            raise ConfigError(f"unknown robot {self.robot!r}; valid: {', '.join(ROBOTS)}")
         if self.workcell == "drum" and self.robot != "ur5e":
-            raise ValueError(f"the drum cell's soft bags need robot=ur5e (the {self.robot}'s joint defaults would damp "
-                             "the bags' flex nodes, which MuJoCo refuses)")
+            raise ConfigError(f"the drum cell's soft bags need robot=ur5e (the {self.robot}'s joint defaults would "
+                              "damp the bags' flex nodes, which MuJoCo refuses)")
         if not 1 <= self.parts <= 40:
-            raise ValueError(f"parts must be between 1 and 40, got {self.parts}")
+            raise ConfigError(f"parts must be between 1 and 40, got {self.parts}")
         if not self.part_types:
-            raise ValueError(f"part_types must name at least one of: {', '.join(CATALOG)}")
+            raise ConfigError(f"part_types must name at least one of: {', '.join(CATALOG)}")
         unknown = [t for t in self.part_types if t not in CATALOG]
         if unknown:
-            raise ValueError(f"unknown part type {unknown[0]!r}; valid: {', '.join(CATALOG)}")
+            raise ConfigError(f"unknown part type {unknown[0]!r}; valid: {', '.join(CATALOG)}")
         tools = {CATALOG[t].tool for t in self.part_types}
         if len(tools) > 1:
-            raise ValueError(f"part_types mix tools ({', '.join(sorted(tools))}); one scene has one tool")
+            raise ConfigError(f"part_types mix tools ({', '.join(sorted(tools))}); one scene has one tool")
         if not 0 <= self.clutter <= 20:
-            raise ValueError(f"clutter must be 0-20 occluders, got {self.clutter}")
+            raise ConfigError(f"clutter must be 0-20 occluders, got {self.clutter}")
         if not 0.0 <= self.belt_speed <= MAX_BELT_SPEED:
-            raise ValueError(f"belt_speed must be 0-{MAX_BELT_SPEED} m/s (the arm cannot intercept faster parts), "
-                             f"got {self.belt_speed}")
+            raise ConfigError(f"belt_speed must be 0-{MAX_BELT_SPEED} m/s (the arm cannot intercept faster parts), "
+                              f"got {self.belt_speed}")
         if self.belt_speed and self.workcell not in ("conveyor", "bits"):
-            raise ValueError(f"belt_speed needs a conveyor workcell (conveyor or bits), not {self.workcell!r}")
+            raise ConfigError(f"belt_speed needs a conveyor workcell (conveyor or bits), not {self.workcell!r}")
         if self.camera_pose not in CAMERA_POSES:
-            raise ValueError(f"camera_pose must be one of {CAMERA_POSES}, got {self.camera_pose!r}")
+            raise ConfigError(f"camera_pose must be one of {CAMERA_POSES}, got {self.camera_pose!r}")
         if self.camera_mount not in CAMERA_MOUNTS:
-            raise ValueError(f"camera_mount must be one of {CAMERA_MOUNTS}, got {self.camera_mount!r}")
+            raise ConfigError(f"camera_mount must be one of {CAMERA_MOUNTS}, got {self.camera_mount!r}")
         if not 0.0 <= self.light <= 4.0:
-            raise ValueError(f"light must be between 0 and 4 (1.0 = nominal), got {self.light}")
+            raise ConfigError(f"light must be between 0 and 4 (1.0 = nominal), got {self.light}")
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
-            raise ValueError(f"width and height must be 16-4096 px, got {self.width}x{self.height}")
+            raise ConfigError(f"width and height must be 16-4096 px, got {self.width}x{self.height}")
         if not 5.0 <= self.fovy <= 120.0:
-            raise ValueError(f"fovy must be 5-120 degrees, got {self.fovy}")
+            raise ConfigError(f"fovy must be 5-120 degrees, got {self.fovy}")
         if not 0.2 <= self.camera_height <= 2.0:
-            raise ValueError(f"camera_height must be 0.2-2.0 m, got {self.camera_height}")
+            raise ConfigError(f"camera_height must be 0.2-2.0 m, got {self.camera_height}")
         if not 0.0002 <= self.timestep <= 0.005:
-            raise ValueError(f"timestep must be 0.2-5 ms, got {self.timestep} s")
+            raise ConfigError(f"timestep must be 0.2-5 ms, got {self.timestep} s")
         if not 0.1 <= self.settle_s <= 10.0:
-            raise ValueError(f"settle_s must be 0.1-10 s, got {self.settle_s}")
+            raise ConfigError(f"settle_s must be 0.1-10 s, got {self.settle_s}")
         if len(self.tray_size) != 2 or not all(0.1 <= s <= 0.5 for s in self.tray_size):
-            raise ValueError(f"tray_size must be two sides of 0.1-0.5 m (x,y), got {self.tray_size}")
+            raise ConfigError(f"tray_size must be two sides of 0.1-0.5 m (x,y), got {self.tray_size}")
 
     def replace(self, **changes) -> SceneConfig:
         """A copy with some fields changed (validated again)."""
@@ -314,7 +315,7 @@ def scene_config(scene_id: str) -> SceneConfig:
     try:
         return SCENES[scene_id]
     except KeyError:
-        raise ValueError(f"unknown scene {scene_id!r}; valid: {', '.join(SCENES)}") from None
+        raise ConfigError(f"unknown scene {scene_id!r}; valid: {', '.join(SCENES)}") from None
 
 
 def _convert(name: str, current, text: str):
@@ -333,7 +334,7 @@ def _convert(name: str, current, text: str):
             return tuple(t for t in text.split(",") if t)
         return tuple(float(x) for x in text.split(",") if x)
     except ValueError:
-        raise ValueError(f"scene option {name}={text!r} is not a valid {type(current).__name__}") from None
+        raise ConfigError(f"scene option {name}={text!r} is not a valid {type(current).__name__}") from None
 
 
 def _apply(obj, overrides: dict[str, str], prefix: str):
@@ -342,16 +343,16 @@ def _apply(obj, overrides: dict[str, str], prefix: str):
     for name, text in overrides.items():
         head, dot, rest = name.partition(".")
         if head not in fields:
-            raise ValueError(f"unknown scene option {prefix + head!r}; valid: "
-                             f"{', '.join(prefix + f for f in fields)}")
+            raise ConfigError(f"unknown scene option {prefix + head!r}; valid: "
+                              f"{', '.join(prefix + f for f in fields)}")
         current = getattr(obj, head)
         if isinstance(current, SensorConfig) and not dot:
             changes[head] = sensor_preset(text)
         elif dot and not dataclasses.is_dataclass(current):
-            raise ValueError(f"scene option {prefix}{head} has no fields: set {prefix}{head}=VALUE")
+            raise ConfigError(f"scene option {prefix}{head} has no fields: set {prefix}{head}=VALUE")
         elif dataclasses.is_dataclass(current):
             if not dot:
-                raise ValueError(f"scene option {prefix}{head} has fields: set {prefix}{head}.NAME=VALUE")
+                raise ConfigError(f"scene option {prefix}{head} has fields: set {prefix}{head}.NAME=VALUE")
             nested.setdefault(head, {})[rest] = text
         else:
             changes[head] = _convert(prefix + head, current, text)

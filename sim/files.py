@@ -10,6 +10,8 @@ import json
 import os
 from pathlib import Path
 
+from sim.errors import FileFormatError
+
 
 def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):
     """A JSON file binpick wrote: its content, or one line naming the file and what is wrong (corrupt, or not
@@ -17,11 +19,11 @@ def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):
     try:
         value = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ValueError(f"{path} is missing{hint}") from None
+        raise FileFormatError(f"{path} is missing{hint}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path} is corrupt ({getattr(e, 'msg', 'not text')}){hint}") from None
+        raise FileFormatError(f"{path} is corrupt ({getattr(e, 'msg', 'not text')}){hint}") from None
     if not isinstance(value, expect):
-        raise ValueError(f"{path} is not {what} (a JSON {expect.__name__} expected){hint}")
+        raise FileFormatError(f"{path} is not {what} (a JSON {expect.__name__} expected){hint}")
     return value
 
 
@@ -92,8 +94,8 @@ def read_rows(path: Path) -> list[dict]:
             try:
                 out.append(json.loads(line))
             except json.JSONDecodeError as e:
-                raise ValueError(f"{path} line {k} is not JSON ({e.msg}); move the damaged file away or use a new "
-                                 "--out folder") from None
+                raise FileFormatError(f"{path} line {k} is not JSON ({e.msg}); move the damaged file away or use a new "
+                                      "--out folder") from None
     return out
 
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sim.errors import ConfigError
+
 
 @dataclass(frozen=True, kw_only=True)
 class Material:
@@ -24,9 +26,9 @@ class Material:
 
     def __post_init__(self) -> None:
         if self.density <= 0:
-            raise ValueError(f"material {self.name!r}: density must be positive, got {self.density}")
+            raise ConfigError(f"material {self.name!r}: density must be positive, got {self.density}")
         if not all(0.0 <= x <= 1.0 for x in (*self.rgba, self.specular, self.shininess, self.reflectance)):
-            raise ValueError(f"material {self.name!r}: colour and surface terms must lie in [0, 1]")
+            raise ConfigError(f"material {self.name!r}: colour and surface terms must lie in [0, 1]")
 
 
 MATERIALS: dict[str, Material] = {m.name: m for m in (
@@ -57,4 +59,4 @@ def material(name: str) -> Material:
     try:
         return MATERIALS[name]
     except KeyError:
-        raise ValueError(f"unknown material {name!r}; valid: {', '.join(MATERIALS)}") from None
+        raise ConfigError(f"unknown material {name!r}; valid: {', '.join(MATERIALS)}") from None

@@ -21,6 +21,7 @@ import numpy as np
 import trimesh
 
 from sim.classes import class_id
+from sim.errors import ConfigError
 from sim.materials import Material, material
 
 RESTS = ("side", "upright", "flat")
@@ -61,9 +62,9 @@ class Primitive:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"primitive kind {self.kind!r} is not one of {KINDS}")
+            raise ConfigError(f"primitive kind {self.kind!r} is not one of {KINDS}")
         if len(self.size) != (3 if self.kind in ("box", "annulus") else 2) or min(self.size) <= 0:
-            raise ValueError(f"{self.kind} size {self.size} has the wrong length or a non-positive entry")
+            raise ConfigError(f"{self.kind} size {self.size} has the wrong length or a non-positive entry")
 
     @property
     def volume(self) -> float:
@@ -155,18 +156,19 @@ class PartType:
 
     def __post_init__(self) -> None:
         if not self.primitives:
-            raise ValueError(f"part type {self.name!r} needs at least one primitive")
+            raise ConfigError(f"part type {self.name!r} needs at least one primitive")
         if any(p.kind == "annulus" for p in self.primitives):
-            raise ValueError(f"part type {self.name!r}: an annulus is drawn only; collide with a ring of boxes")
+            raise ConfigError(f"part type {self.name!r}: an annulus is drawn only; collide with a ring of boxes")
         for field, value, valid in (("rest", self.rest, RESTS), ("jaw", self.jaw, JAWS), ("tool", self.tool, TOOLS)):
             if value not in valid:
-                raise ValueError(f"part type {self.name!r}: {field} {value!r} is not one of {valid}")
+                raise ConfigError(f"part type {self.name!r}: {field} {value!r} is not one of {valid}")
         material(self.material)
         class_id(self.class_name)
         if self.deformable and (len(self.primitives) != 1 or self.primitives[0].kind != "box"):
-            raise ValueError(f"part type {self.name!r}: a deformable part is given by one box primitive")
+            raise ConfigError(f"part type {self.name!r}: a deformable part is given by one box primitive")
         if self.tool == "fingers" and not 0.0 < self.grasp_width <= 0.085:
-            raise ValueError(f"part type {self.name!r}: grasp_width {self.grasp_width} m is outside the 0-85 mm stroke")
+            raise ConfigError(f"part type {self.name!r}: grasp_width {self.grasp_width} m is outside the 0-85 mm "
+                              "stroke")
 
     @property
     def class_id(self) -> int:

@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 
 from assets import ROBOT_XML
+from sim.errors import ConfigError
 
 ARM_JOINTS: tuple[str, ...] = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 ARM_ACTUATORS = ARM_JOINTS
@@ -56,7 +57,7 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
 
 def _check(name: str) -> None:
     if name not in ROBOTS:
-        raise ValueError(f"unknown robot {name!r}; valid: {', '.join(ROBOTS)}")
+        raise ConfigError(f"unknown robot {name!r}; valid: {', '.join(ROBOTS)}")
 
 
 def _jaco_spec() -> mujoco.MjSpec:

@@ -17,7 +17,7 @@ from sim.catalog import part_type
 from sim.cells import make_workcell
 from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE, TOP_CAMERA
 from sim.config import SceneConfig
-from sim.errors import SimulationInvalid
+from sim.errors import ConfigError, SimulationInvalid
 from sim.parts import PartType
 from sim.poses import tool_down_pose
 
@@ -285,13 +285,13 @@ class Scene:
         cfg, cell = self.config, self.cell
         smallest = min(part_type(n).footprint_radius + PART_GAP / 2 for n in cfg.part_types)
         if not cfg.pile and cfg.parts * np.pi * smallest**2 > 4 * cell.pick_half.prod():
-            raise ValueError(f"{cfg.parts} parts cannot fit in the {cfg.workcell} pick area "
-                             f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m) even if all were the "
-                             "smallest type; use fewer parts or a larger tray_size")
+            raise ConfigError(f"{cfg.parts} parts cannot fit in the {cfg.workcell} pick area "
+                              f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m) even if all were the "
+                              "smallest type; use fewer parts or a larger tray_size")
         for attempt in range(tries):
             try:
                 return self._draw_layout(rng)
-            except ValueError:
+            except ConfigError:  # an unlucky draw: this one did not fit
                 if attempt == tries - 1:
                     raise
         raise AssertionError("unreachable")
@@ -305,8 +305,8 @@ class Scene:
             r = pt.footprint_radius
             lo, hi = cell.pick_centre - half + r + 0.004, cell.pick_centre + half - r - 0.004
             if np.any(lo > hi):
-                raise ValueError(f"part type {pt.name} ({2 * r * 1000:.0f} mm across) does not fit the "
-                                 f"{cfg.workcell} pick area; use a larger tray_size")
+                raise ConfigError(f"part type {pt.name} ({2 * r * 1000:.0f} mm across) does not fit the "
+                                  f"{cfg.workcell} pick area; use a larger tray_size")
             lowest = None  # piled: the lowest spot seen, taken if none stays under the cell's pile height
             for _ in range(PLACEMENT_TRIES):
                 xy = rng.uniform(lo, hi)
@@ -327,9 +327,9 @@ class Scene:
                 if lowest is not None:
                     placed.append((pt, lowest[0], float(rng.uniform(-np.pi, np.pi)), lowest[1]))
                     continue
-                raise ValueError(f"{cfg.parts} parts do not fit in the {cfg.workcell} pick area "
-                                 f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m); use fewer parts "
-                                 "or a larger tray_size")
+                raise ConfigError(f"{cfg.parts} parts do not fit in the {cfg.workcell} pick area "
+                                  f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m); use fewer parts "
+                                  "or a larger tray_size")
         return placed
 
     def build(self, seed: int, calibration_board: str | None = None) -> None:
@@ -424,9 +424,9 @@ class Scene:
             return self.given_start_qpos.copy()
         if self.config.robot == "ur5e" and start_tcp(self.config, self.cell) is None:
             return robot.HOME_QPOS.copy()
-        raise ValueError(f"the arm's start pose of this config (robot={self.config.robot}, camera_mount="
-                         f"{self.config.camera_mount}, {self.config.workcell} cell) is solved by IK: build the scene "
-                         "with controllers.start_pose.make_scene(config)")
+        raise ConfigError(f"the arm's start pose of this config (robot={self.config.robot}, camera_mount="
+                          f"{self.config.camera_mount}, {self.config.workcell} cell) is solved by IK: build the scene "
+                          "with controllers.start_pose.make_scene(config)")
 
     def _set_free_pose(self, body_id: int, pos: np.ndarray, quat: np.ndarray) -> None:
         m, d = self.model, self.data

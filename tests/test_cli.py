@@ -24,3 +24,27 @@ def test_a_run_refused_at_its_start_leaves_no_claim(tmp_path, capsys):
     assert len(err) == 1 and "cannot reach the start pose" in err[0]
     assert main(["trials", "--scene", "household-v0", "--set", "parts=2", "--trials", "1", "--out", out,
                  "--no-progress"]) == 0
+
+
+def test_only_binpicks_errors_become_one_line_a_bug_shows_its_traceback(monkeypatch, capsys):
+    """The error tree (sim/errors.py) is bad input (exit 2) or a failed run (exit 1); anything else is a bug,
+    which the command line must not dress up as bad input."""
+    import pytest
+
+    from experiments.commands import stats
+    from sim.errors import DatasetError, SimulationInvalid
+
+    def raising(error):
+        def run(args):
+            raise error
+        return run
+
+    monkeypatch.setattr(stats, "run", raising(DatasetError("d is not a binpick dataset")))
+    assert main(["stats", "d"]) == 2
+    monkeypatch.setattr(stats, "run", raising(SimulationInvalid("blew up")))
+    assert main(["stats", "d"]) == 1
+    assert capsys.readouterr().err.splitlines() == ["binpick: error: d is not a binpick dataset",
+                                                    "binpick: error: blew up"]
+    monkeypatch.setattr(stats, "run", raising(ValueError("a bug")))
+    with pytest.raises(ValueError, match="a bug"):
+        main(["stats", "d"])

@@ -119,8 +119,8 @@ def test_a_blow_up_while_settling_is_a_sim_invalid_trial(tmp_path):
 
 
 def test_a_worker_that_dies_ends_the_run_keeping_what_finished(tmp_path):
-    from experiments.workers import WorkerDied
     from sim.config import FaultConfig
+    from sim.errors import WorkerDied
 
     small = SceneConfig(parts=2, width=160, height=120)
     spec = TrialSpec(scene="bin-v0", scene_config=small.replace(fault=FaultConfig(worker_exit=2)), proposer="oracle")

@@ -9,13 +9,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from sim.errors import NoGraspError
+
 
 def _crop(gray: np.ndarray, box) -> tuple[np.ndarray, int, int]:
     H, W = gray.shape[:2]
     x0, y0, x1, y1 = (int(round(v)) for v in box)
     x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
     if x1 - x0 < 2 or y1 - y0 < 2:
-        raise ValueError(f"box {box} is empty inside a {W}x{H} image")
+        raise NoGraspError(f"box {box} is empty inside a {W}x{H} image")
     return gray[y0:y1, x0:x1], x0, y0
 
 
@@ -35,7 +37,7 @@ def pca_angle(mask: np.ndarray) -> float:
     """Principal-axis angle of the pixels of a boolean mask (cv2.PCACompute2)."""
     vv, uu = np.nonzero(mask)
     if uu.size < 3:
-        raise ValueError("a PCA angle needs at least 3 foreground pixels")
+        raise NoGraspError("a PCA angle needs at least 3 foreground pixels")
     pts = np.column_stack([uu, vv]).astype(np.float64)
     _, eigvec, _ = cv2.PCACompute2(pts, mean=None)
     return float(np.arctan2(eigvec[0, 1], eigvec[0, 0]) % np.pi)
@@ -54,7 +56,7 @@ def canny_angle(gray: np.ndarray, box, low: int = 50, high: int = 150) -> float:
         return float(np.arctan2(y2 - y1, x2 - x1) % np.pi)
     vv, uu = np.nonzero(edges)
     if uu.size < 3:
-        raise ValueError("no edges inside the box")
+        raise NoGraspError("no edges inside the box")
     (_, _), (w, h), a = cv2.minAreaRect(np.column_stack([uu, vv]).astype(np.float32))
     angle = np.deg2rad(a) if w >= h else np.deg2rad(a + 90.0)
     return float(angle % np.pi)

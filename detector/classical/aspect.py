@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.errors import NoGraspError
+
 TABLE_R = np.array([0.5, 0.6, 0.8, 1.6, 1.8])
 TABLE_DEG = np.array([0.0, 10.0, 20.0, 80.0, 90.0])
 
@@ -19,5 +21,5 @@ def aspect_ratio_angle(box) -> float:
     x0, y0, x1, y1 = box
     w, h = x1 - x0, y1 - y0
     if w <= 0 or h <= 0:
-        raise ValueError(f"box {box} has no area")
+        raise NoGraspError(f"box {box} has no area")
     return float(np.deg2rad(np.interp(h / w, TABLE_R, TABLE_DEG)))

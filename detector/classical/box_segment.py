@@ -10,6 +10,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from sim.errors import NoGraspError
+
 
 def box_mask(rgb: np.ndarray, depth: np.ndarray, box, min_height: float = 0.0008, iterations: int = 3) -> np.ndarray:
     """(H, W) bool mask of the object in `box` (x0, y0, x1, y1 px).  min_height: metres above support."""
@@ -17,7 +19,7 @@ def box_mask(rgb: np.ndarray, depth: np.ndarray, box, min_height: float = 0.0008
     x0, y0, x1, y1 = (int(round(v)) for v in box)
     x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
     if x1 - x0 < 2 or y1 - y0 < 2:
-        raise ValueError(f"box {box} is empty inside a {W}x{H} image")
+        raise NoGraspError(f"box {box} is empty inside a {W}x{H} image")
     pad = 2
     X0, Y0, X1, Y1 = max(x0 - pad, 0), max(y0 - pad, 0), min(x1 + pad, W), min(y1 + pad, H)
     d = depth[Y0:Y1, X0:X1].astype(np.float64)
@@ -27,7 +29,7 @@ def box_mask(rgb: np.ndarray, depth: np.ndarray, box, min_height: float = 0.0008
     ring[:, [0, -1]] = True
     ring_depths = np.sort(d[ring & valid])
     if ring_depths.size == 0:
-        raise ValueError("no valid depth around the box")
+        raise NoGraspError("no valid depth around the box")
     support = float(np.median(ring_depths[ring_depths.size // 2:]))
     fg = valid & (d < support - min_height)
     gc = np.full(d.shape, cv2.GC_BGD, np.uint8)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from sim.errors import NoGraspError
+
 
 def missing_depth(depth: np.ndarray) -> np.ndarray:
     """Boolean mask of pixels without depth (0, negative or non-finite)."""
@@ -23,7 +25,7 @@ def repair_depth(depth: np.ndarray, box=None, radius: int = 3) -> np.ndarray:
     if not holes.any():
         return out
     if holes.all():
-        raise ValueError("the box holds no valid depth to repair from")
+        raise NoGraspError("the box holds no valid depth to repair from")
     # Telea's float path misbehaves on values below 1: work in millimetres.
     mm = np.where(holes, 0.0, crop * 1000.0).astype(np.float32)
     repaired = cv2.inpaint(mm, holes.astype(np.uint8), radius, cv2.INPAINT_TELEA)

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from sim.camera import backproject
+from sim.errors import NoGraspError
 from sim.observation import Observation
 
 
@@ -17,7 +18,7 @@ def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int =
     rng = np.random.default_rng(seed)
     vv, uu = np.nonzero(np.isfinite(frame.depth) & (frame.depth > 0))
     if uu.size < 3:
-        raise ValueError("the frame has no depth to fit a support plane to")
+        raise NoGraspError("the frame has no depth to fit a support plane to")
     pick = rng.choice(uu.size, size=min(samples, uu.size), replace=False)
     pts = backproject(np.column_stack([uu[pick], vv[pick]]), frame.depth[vv[pick], uu[pick]], frame.K,
                       frame.T_world_camera)

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from detector.msgd.config import MSGDConfig
+from sim.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class AnchorGroups:
 def anchor_groups(map_shapes: list[tuple[int, int]], image_shape: tuple[int, int], cfg: MSGDConfig) -> AnchorGroups:
     """Groups of maps (h_i, w_i) over an image (H, W): grid points at (j + 0.5) W / w_i."""
     if len(map_shapes) != len(cfg.anchor_sides):
-        raise ValueError(f"need {len(cfg.anchor_sides)} maps, got {len(map_shapes)}")
+        raise ConfigError(f"need {len(cfg.anchor_sides)} maps, got {len(map_shapes)}")
     H, W = image_shape
     centres, sides, level = [], [], []
     for k, ((h, w), pair) in enumerate(zip(map_shapes, cfg.anchor_sides, strict=True)):

@@ -6,6 +6,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from sim.errors import ConfigError
+
 MAP_OFFSETS_320 = (8.0, 16.0, 32.0, 64.0, 320.0 / 3.0)  # anchor spacing of the five maps at a 320 input, px
 
 
@@ -37,9 +39,9 @@ class MSGDConfig:
 
     def __post_init__(self) -> None:
         if self.n_angles < 1 or self.a1 <= 0 or self.r < 1 or self.alpha <= 0 or self.beta <= 0:
-            raise ValueError("need n_angles >= 1, a1 > 0, r >= 1, alpha > 0 and beta > 0")
+            raise ConfigError("need n_angles >= 1, a1 > 0, r >= 1, alpha > 0 and beta > 0")
         if not (0 < self.t_b < 1 and 0 < self.t_g < 1 and self.gamma >= 0 and 0 < self.width <= 1):
-            raise ValueError("t_b and t_g must be in (0, 1), gamma >= 0 and width in (0, 1]")
+            raise ConfigError("t_b and t_g must be in (0, 1), gamma >= 0 and width in (0, 1]")
 
     @property
     def name(self) -> str:

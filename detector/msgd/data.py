@@ -17,6 +17,7 @@ import torch
 from detector import dataset
 from detector.evaluation import rect_angle
 from detector.msgd.model import depth_channel
+from sim.errors import ConfigError
 
 SPLIT_BY = ("image", "object")
 
@@ -40,9 +41,9 @@ def folds(roots: list[Path], n_folds: int, fold: int, split_by: str, seed: int =
     image: sequences dealt into n_folds sets at random; object: part types dealt so, a frame going
     with the type of its first labeled part (Cornell's object-wise split; meant for one part per frame)."""
     if split_by not in SPLIT_BY:
-        raise ValueError(f"unknown split {split_by!r}; valid: {', '.join(SPLIT_BY)}")
+        raise ConfigError(f"unknown split {split_by!r}; valid: {', '.join(SPLIT_BY)}")
     if not 0 <= fold < n_folds or n_folds < 2:
-        raise ValueError(f"need n_folds >= 2 and fold in 0 .. n_folds - 1, got fold {fold} of {n_folds}")
+        raise ConfigError(f"need n_folds >= 2 and fold in 0 .. n_folds - 1, got fold {fold} of {n_folds}")
     frames = [(root, fid) for root in roots for split in dataset.read_splits(root).values() for fid in split]
     if split_by == "image":
         key_of = {f: f"{f[0]}:{f[1].rsplit('_', 1)[0]}" for f in frames}
@@ -55,7 +56,7 @@ def folds(roots: list[Path], n_folds: int, fold: int, split_by: str, seed: int =
         frames = [f for f in frames if f in key_of]
     keys = sorted(set(key_of.values()))
     if len(keys) < n_folds:
-        raise ValueError(f"{len(keys)} {split_by}-wise groups cannot fill {n_folds} folds")
+        raise ConfigError(f"{len(keys)} {split_by}-wise groups cannot fill {n_folds} folds")
     order = np.random.default_rng(seed).permutation(len(keys))
     fold_of = {keys[i]: k % n_folds for k, i in enumerate(order)}
     test = [f for f in frames if fold_of[key_of[f]] == fold]
@@ -94,7 +95,7 @@ class RectSamples:
             raise dataset.DatasetError("the frames hold no labeled part to train on")
         H, W = self.rgb[0].shape[:2]
         if min(H, W) < crop:
-            raise ValueError(f"crop {crop} px is larger than the {W}x{H} frames")
+            raise ConfigError(f"crop {crop} px is larger than the {W}x{H} frames")
 
     def __len__(self) -> int:
         return len(self.rgb)

@@ -12,6 +12,7 @@ from detector.msgd.anchors import anchor_groups
 from detector.msgd.data import network_input
 from detector.msgd.loss import decode
 from detector.msgd.model import MSGD, flatten
+from sim.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -29,10 +30,10 @@ def predict(model: MSGD, rgb: np.ndarray, depth: np.ndarray | None, top: int = 1
     padded to multiples of 32; of rectangles whose centres lie within min_distance_px and whose
     angles within one anchor step, the better is kept."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise ValueError(f"image must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        raise ConfigError(f"image must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
     cfg = model.cfg
     if cfg.rgbd and (depth is None or depth.shape != rgb.shape[:2]):
-        raise ValueError("an RGB-D model needs the frame's (H, W) depth")
+        raise ConfigError("an RGB-D model needs the frame's (H, W) depth")
     H, W = rgb.shape[:2]
     Hp, Wp = -(-H // 32) * 32, -(-W // 32) * 32
     x = np.zeros((4 if cfg.rgbd else 3, Hp, Wp), np.float32)

@@ -19,6 +19,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from detector.msgd.config import MSGDConfig
+from sim.errors import ConfigError
 
 SIDES = 2  # anchor sides per grid point
 DEPTH_SCALE_M = 0.02  # the depth channel: (depth - median) / this, clipped to +-3
@@ -114,9 +115,9 @@ class MSGD(nn.Module):
 def check_input(x: torch.Tensor, cfg: MSGDConfig) -> None:
     channels = 4 if cfg.rgbd else 3
     if x.ndim != 4 or x.shape[1] != channels or not x.is_floating_point():
-        raise ValueError(f"msgd input must be float (B, {channels}, H, W), got {tuple(x.shape)} {x.dtype}")
+        raise ConfigError(f"msgd input must be float (B, {channels}, H, W), got {tuple(x.shape)} {x.dtype}")
     if x.shape[2] % 32 or x.shape[3] % 32:
-        raise ValueError(f"image height and width must be multiples of 32, got {tuple(x.shape[2:])}")
+        raise ConfigError(f"image height and width must be multiples of 32, got {tuple(x.shape[2:])}")
 
 
 def flatten(maps: list[torch.Tensor], cfg: MSGDConfig) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -11,6 +11,7 @@ from detector.dataset import rectangle_corners
 from detector.msgd.infer import predict
 from detector.weights_file import MSGD, WEIGHTS_DIR, load_weights
 from detector.yolo.proposer import recipe
+from sim.errors import ConfigError
 from sim.observation import Observation
 from sim.robot import JAW_MARGIN_M
 
@@ -22,7 +23,7 @@ class MSGDProposer:
 
     def __init__(self, *, weights: str | None = None, top: int = 5) -> None:
         if top < 1:
-            raise ValueError(f"top must be >= 1, got {top}")
+            raise ConfigError(f"top must be >= 1, got {top}")
         self.net = load_weights(Path(str(weights)) if weights is not None else WEIGHTS_DIR / "msgd.pt", MSGD)
         self.top, self.label, self.backend = top, self.net.cfg.label, "torch"
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))

@@ -30,6 +30,7 @@ from detector.msgd.model import MSGD
 from detector.training_limits import check_training_options
 from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
 from detector.weights_file import save_weights
+from sim.errors import ConfigError
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -58,17 +59,17 @@ class MSGDTrainConfig:
         self.model_config()
         check_training_options(self)
         if self.split_by not in SPLIT_BY:
-            raise ValueError(f"unknown split_by {self.split_by!r}; valid: {', '.join(SPLIT_BY)}")
+            raise ConfigError(f"unknown split_by {self.split_by!r}; valid: {', '.join(SPLIT_BY)}")
         if self.folds == 1:
-            raise ValueError("--folds must be 0 (the datasets' splits) or 2 or more, got 1")
+            raise ConfigError("--folds must be 0 (the datasets' splits) or 2 or more, got 1")
         if self.folds and not 0 <= self.fold < self.folds:
-            raise ValueError(f"--fold must be 0-{self.folds - 1} (--folds {self.folds}), got {self.fold}")
+            raise ConfigError(f"--fold must be 0-{self.folds - 1} (--folds {self.folds}), got {self.fold}")
 
     def model_config(self) -> MSGDConfig:
         valid = {f.name for f in dataclasses.fields(MSGDConfig)}
         unknown = set(self.msgd) - valid
         if unknown:
-            raise ValueError(f"unknown msgd option {sorted(unknown)[0]!r}; valid: {', '.join(sorted(valid))}")
+            raise ConfigError(f"unknown msgd option {sorted(unknown)[0]!r}; valid: {', '.join(sorted(valid))}")
         return MSGDConfig(**self.msgd)
 
     def to_dict(self) -> dict:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from sim.errors import ConfigError
+
 VARIANTS = ("yolov8", "yolov8-p2", "soe-yolov8", "csam-yolov8", "yolox", "yolox-shrink")
 SCALES = {"n": (0.33, 0.25), "s": (0.33, 0.50)}  # depth, width multipliers
 MAX_CHANNELS = 1024
@@ -43,10 +45,10 @@ class SOEConfig:
 
     def __post_init__(self) -> None:
         if self.scale_aware_assign and not self.reliability_head:
-            raise ValueError("scale_aware_assign reads the boundary reliability: it needs reliability_head")
+            raise ConfigError("scale_aware_assign reads the boundary reliability: it needs reliability_head")
         if not (0 <= self.lambda_b and 0 <= self.mu and 0 <= self.nu and 0 <= self.kappa
                 and 0 <= self.min_boundary_reliability < 1):
-            raise ValueError("lambda_b, mu, nu and kappa must be >= 0 and min_boundary_reliability in [0, 1)")
+            raise ConfigError("lambda_b, mu, nu and kappa must be >= 0 and min_boundary_reliability in [0, 1)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,20 +72,20 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
-            raise ValueError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
+            raise ConfigError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
         if self.scale not in SCALES:
-            raise ValueError(f"unknown scale {self.scale!r}; valid: {', '.join(SCALES)}")
+            raise ConfigError(f"unknown scale {self.scale!r}; valid: {', '.join(SCALES)}")
         if self.num_classes < 1 or self.reg_max < 2:
-            raise ValueError("num_classes must be >= 1 and reg_max >= 2")
+            raise ConfigError("num_classes must be >= 1 and reg_max >= 2")
         if self.class_ids is None:
             object.__setattr__(self, "class_ids", tuple(range(self.num_classes)))
         object.__setattr__(self, "class_ids", tuple(int(c) for c in self.class_ids))
         if len(self.class_ids) != self.num_classes or len(set(self.class_ids)) != self.num_classes:
-            raise ValueError(f"class_ids must name {self.num_classes} distinct classes, got {self.class_ids}")
+            raise ConfigError(f"class_ids must name {self.num_classes} distinct classes, got {self.class_ids}")
         if self.variant == "soe-yolov8" and self.soe is None:
             object.__setattr__(self, "soe", SOEConfig())
         if self.variant != "soe-yolov8" and self.soe is not None:
-            raise ValueError(f"soe options belong to the soe-yolov8 variant, not {self.variant}")
+            raise ConfigError(f"soe options belong to the soe-yolov8 variant, not {self.variant}")
 
     @property
     def name(self) -> str:
@@ -149,7 +151,7 @@ class ModelConfig:
         d = dict(d)
         missing = [f for f in ("variant", "scale") if f not in d]
         if missing:
-            raise ValueError(f"the model config names no {' and no '.join(missing)}")
+            raise ConfigError(f"the model config names no {' and no '.join(missing)}")
         if d.get("soe") is not None:
             d["soe"] = SOEConfig(**d["soe"])
         return cls(**d)
@@ -160,5 +162,5 @@ class ModelConfig:
         variant, _, scale = name.rpartition("-")
         if variant not in VARIANTS or scale not in SCALES:
             valid = ", ".join(f"{v}-{s}" for v in VARIANTS for s in SCALES)
-            raise ValueError(f"unknown model {name!r}; valid: {valid}, msgd")
+            raise ConfigError(f"unknown model {name!r}; valid: {valid}, msgd")
         return cls(variant=variant, scale=scale, **kw)

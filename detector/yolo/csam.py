@@ -11,13 +11,15 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from sim.errors import ConfigError
+
 
 class ChannelSpatialAttention(nn.Module):
     def __init__(self, channels: int, reduction: int = 16, kernel: int = 7) -> None:
         super().__init__()
         if channels < 1 or reduction < 1 or kernel % 2 == 0:
-            raise ValueError(f"need channels >= 1, reduction >= 1 and an odd kernel, got {channels}, "
-                             f"{reduction}, {kernel}")
+            raise ConfigError(f"need channels >= 1, reduction >= 1 and an odd kernel, got {channels}, "
+                              f"{reduction}, {kernel}")
         hidden = max(4, channels // reduction)
         self.mlp = nn.Sequential(nn.Conv2d(channels, hidden, 1, bias=False), nn.ReLU(inplace=True),
                                  nn.Conv2d(hidden, channels, 1, bias=False))

@@ -18,6 +18,7 @@ import torch
 
 from detector import dataset
 from detector.yolo.loss import Targets
+from sim.errors import ConfigError
 from sim.labels import SMALL_AREA_RATIO
 
 MIN_KEPT_FRACTION = 0.6  # a box cut by a crop is kept when this much of it remains
@@ -40,9 +41,9 @@ class DetectionSamples:
     def __init__(self, roots: list[Path], split: str, class_ids: tuple[int, ...], crop: int = 320,
                  mosaic: float = 0.5, seed: int = 0) -> None:
         if crop % 32:
-            raise ValueError(f"crop must be a multiple of 32, got {crop}")
+            raise ConfigError(f"crop must be a multiple of 32, got {crop}")
         if not 0.0 <= mosaic <= 1.0:
-            raise ValueError(f"mosaic probability must be in [0, 1], got {mosaic}")
+            raise ConfigError(f"mosaic probability must be in [0, 1], got {mosaic}")
         self.crop, self.mosaic = crop, mosaic
         self.rng = np.random.default_rng(seed)
         local = {c: i for i, c in enumerate(class_ids)}
@@ -67,8 +68,8 @@ class DetectionSamples:
         if not self.images:
             raise dataset.DatasetError(f"split {split!r} of {', '.join(map(str, roots))} has no frames")
         if min(self.images[0].shape[:2]) < crop:
-            raise ValueError(f"crop {crop} px is larger than the {self.images[0].shape[1]}x"
-                             f"{self.images[0].shape[0]} frames; use a smaller --imgsz")
+            raise ConfigError(f"crop {crop} px is larger than the {self.images[0].shape[1]}x"
+                              f"{self.images[0].shape[0]} frames; use a smaller --imgsz")
         self.pair_starts = np.flatnonzero(np.array(self.next_frame) >= 0)
 
     def __len__(self) -> int:

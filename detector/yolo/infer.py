@@ -9,6 +9,7 @@ import torch
 
 from detector.yolo.model import Detector, predictions, split_aux
 from detector.yolo.onnx_backend import OnnxDetector
+from sim.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ def detect(model: Detector | OnnxDetector, image_rgb: np.ndarray, conf: float = 
     run by the torch model or its ONNX Runtime session.  min_reliability: S0's rejection of
     weak boundaries (default: the model config's 0.42)."""
     if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
-        raise ValueError(f"image must be (H, W, 3) uint8, got {image_rgb.shape} {image_rgb.dtype}")
+        raise ConfigError(f"image must be (H, W, 3) uint8, got {image_rgb.shape} {image_rgb.dtype}")
     H, W = image_rgb.shape[:2]
     Hp, Wp = -(-H // 32) * 32, -(-W // 32) * 32
     x = torch.zeros(1, 3, Hp, Wp)

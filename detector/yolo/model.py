@@ -14,6 +14,7 @@ from detector.yolo.csam import ChannelSpatialAttention
 from detector.yolo.layers import SPPF, C2f, Conv
 from detector.yolo.soe import SmallObjectEnhancer
 from detector.yolo.yolox import YOLOXHead, decode_yolox, flatten_yolox, grid_cells
+from sim.errors import ConfigError
 
 
 class Backbone(nn.Module):
@@ -133,9 +134,9 @@ class Detector(nn.Module):
 def check_images(images: torch.Tensor) -> None:
     """A clear error for anything but float (B, 3, H, W) with H and W multiples of 32."""
     if images.ndim != 4 or images.shape[1] != 3 or not images.is_floating_point():
-        raise ValueError(f"images must be float (B, 3, H, W), got {tuple(images.shape)} {images.dtype}")
+        raise ConfigError(f"images must be float (B, 3, H, W), got {tuple(images.shape)} {images.dtype}")
     if images.shape[2] % 32 or images.shape[3] % 32:
-        raise ValueError(f"image height and width must be multiples of 32, got {tuple(images.shape[2:])}")
+        raise ConfigError(f"image height and width must be multiples of 32, got {tuple(images.shape[2:])}")
 
 
 def anchor_points(maps: list[torch.Tensor], strides) -> tuple[torch.Tensor, torch.Tensor]:

@@ -10,6 +10,7 @@ import warnings
 import torch
 
 from detector.yolo.model import Detector, check_images
+from sim.errors import ConfigError
 
 BACKENDS = ("torch", "onnx")
 OPSET = 17
@@ -43,7 +44,7 @@ class OnnxDetector:
         try:
             import onnxruntime
         except ImportError:
-            raise ValueError("the onnx backend needs ONNX Runtime: pip install -e '.[onnx]'") from None
+            raise ConfigError("the onnx backend needs ONNX Runtime: pip install -e '.[onnx]'") from None
         self._ort, self.model, self.cfg = onnxruntime, model.eval(), model.cfg
         self.threads = threads or torch.get_num_threads()
         self._sessions: dict[tuple[int, ...], object] = {}
@@ -68,5 +69,5 @@ class OnnxDetector:
 def runner(model: Detector, backend: str) -> Detector | OnnxDetector:
     """What runs the network: the torch model itself or its ONNX Runtime session."""
     if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
+        raise ConfigError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
     return model if backend == "torch" else OnnxDetector(model)

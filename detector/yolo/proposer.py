@@ -30,6 +30,7 @@ from detector.lifting import centre_depth
 from detector.weights_file import WEIGHTS_DIR, load_weights
 from detector.yolo.infer import Detections, detect
 from detector.yolo.onnx_backend import runner
+from sim.errors import ConfigError, NoGraspError
 from sim.observation import Observation
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane
@@ -57,20 +58,20 @@ class YOLOProposer:
                  iou: float = 0.6, backend: str = "torch", min_reliability: float | None = None,
                  grasp: str = "mask", min_confidence: float = MIN_CONFIDENCE) -> None:
         if grasp not in GRASP_STAGES:
-            raise ValueError(f"unknown grasp stage {grasp!r}; valid: {', '.join(GRASP_STAGES)}")
+            raise ConfigError(f"unknown grasp stage {grasp!r}; valid: {', '.join(GRASP_STAGES)}")
         if not 0 <= conf < 1:
-            raise ValueError(f"conf must be in [0, 1), got {conf}")
+            raise ConfigError(f"conf must be in [0, 1), got {conf}")
         if not 0 < iou <= 1:
-            raise ValueError(f"iou must be in (0, 1], got {iou}")
+            raise ConfigError(f"iou must be in (0, 1], got {iou}")
         if not 0 <= min_confidence < 1:
-            raise ValueError(f"min_confidence must be in [0, 1), got {min_confidence}")
+            raise ConfigError(f"min_confidence must be in [0, 1), got {min_confidence}")
         self.grasp, self.min_confidence = grasp, min_confidence
         if min_reliability is not None and not 0 <= min_reliability < 1:
-            raise ValueError(f"min_reliability must be in [0, 1), got {min_reliability}")
+            raise ConfigError(f"min_reliability must be in [0, 1), got {min_reliability}")
         path = Path(str(weights)) if weights is not None else WEIGHTS_DIR / f"{name or model}.pt"
         self.net = load_weights(path)
         if self.net.cfg.name != model:
-            raise ValueError(f"{path} holds a {self.net.cfg.name} model, not {model}")
+            raise ConfigError(f"{path} holds a {self.net.cfg.name} model, not {model}")
         self.runner = runner(self.net, backend)
         self.name, self.conf, self.iou, self.backend = name or model, conf, iou, backend
         self.min_reliability = min_reliability
@@ -134,7 +135,7 @@ def aspect_grasps(frame: Observation, dets: Detections) -> list[GraspCandidate]:
         u, v = (x0 + x1) / 2, (y0 + y1) / 2
         try:
             depth = centre_depth(repair_depth(frame.depth, box), u, v)
-        except ValueError:  # nothing in the box to repair from
+        except NoGraspError:  # nothing in the box to repair from
             continue
         jaw = (aspect_ratio_angle(box) + np.pi / 2) % np.pi  # the table gives the part's axis
         extent = abs(np.cos(jaw)) * (x1 - x0) + abs(np.sin(jaw)) * (y1 - y0)
@@ -152,7 +153,7 @@ def suction_grasps(frame: Observation, dets: Detections,
     for box in dets.boxes:
         try:
             masks.append(box_mask(frame.rgb, frame.depth, box))
-        except ValueError:  # a box without depth around it
+        except NoGraspError:  # a box without depth around it
             masks.append(np.zeros(frame.shape, bool))
     areas = [int(m.sum()) for m in masks]
     order = [i for i in pick_order(dets.scores, areas, min_confidence) if areas[i] >= 3]

@@ -24,6 +24,7 @@ from detector.yolo.infer import detect
 from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
 from detector.yolo.yolox import YOLOXLoss
+from sim.errors import ConfigError
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,7 +60,7 @@ class TrainConfig:
         self.model_config(num_classes=1)
         check_training_options(self)
         if 2 * self.pairs > self.batch:
-            raise ValueError(f"--pairs must be 0 .. --batch / 2, got {self.pairs}")
+            raise ConfigError(f"--pairs must be 0 .. --batch / 2, got {self.pairs}")
 
     def model_config(self, **kw) -> ModelConfig:
         """The model this run trains; a bad soe option names the valid ones."""
@@ -68,7 +69,7 @@ class TrainConfig:
         valid = {f.name for f in dataclasses.fields(SOEConfig)}
         unknown = set(self.soe) - valid
         if unknown:
-            raise ValueError(f"unknown soe option {sorted(unknown)[0]!r}; valid: {', '.join(sorted(valid))}")
+            raise ConfigError(f"unknown soe option {sorted(unknown)[0]!r}; valid: {', '.join(sorted(valid))}")
         return ModelConfig.from_name(self.model, soe=SOEConfig(**self.soe), **kw)
 
     def to_dict(self) -> dict:

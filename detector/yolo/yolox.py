@@ -26,6 +26,7 @@ from torch import nn
 from detector.yolo.assigner import TaskAlignedAssigner
 from detector.yolo.boxes import ciou
 from detector.yolo.layers import Conv
+from sim.errors import ConfigError
 
 BOX_DECODES = ("plain", "shrink")
 
@@ -78,7 +79,7 @@ def flatten_yolox(maps: list[torch.Tensor], num_classes: int) -> tuple[torch.Ten
 def decode_yolox(t: torch.Tensor, cells: torch.Tensor, strides: torch.Tensor, box_decode: str) -> torch.Tensor:
     """(B, A, 4) t_x, t_y, t_w, t_h -> (B, A, 4) boxes x0, y0, x1, y1 px by the chosen decode."""
     if box_decode not in BOX_DECODES:
-        raise ValueError(f"unknown box decode {box_decode!r}; valid: {', '.join(BOX_DECODES)}")
+        raise ConfigError(f"unknown box decode {box_decode!r}; valid: {', '.join(BOX_DECODES)}")
     if box_decode == "shrink":  # S1 eqs. 1-4: the centre stays in its cell, the size is p e^{-t}
         centre = (torch.sigmoid(t[..., :2]) + cells) * strides
         size = strides * torch.exp(-t[..., 2:].clamp(-10, 10))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from experiments.cli_options import Number, add_resume, add_scene, add_seed, add_workers, out_path, scene_config_of
 from experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
+from sim.errors import ConfigError
 
 NAME = "datagen"
 HELP = "generate a labeled synthetic dataset (COCO, YOLO, Cornell labels)"
@@ -29,7 +30,7 @@ def run(args) -> int:
     try:
         ratios = tuple(int(x) for x in args.splits.split(":"))
     except ValueError:
-        raise ValueError(f"--splits expects three integers like 7:1:2, got {args.splits!r}") from None
+        raise ConfigError(f"--splits expects three integers like 7:1:2, got {args.splits!r}") from None
     spec = DatagenSpec(scene=args.scene, scene_config=scene_config_of(args), frames=args.frames, seed=args.seed,
                        sequence_length=args.sequence_length, split_ratios=ratios, split_mode=args.split_mode,
                        float_depth=args.float_depth)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.cli_options import add_seed, out_path
+from sim.errors import ConfigError
 
 NAME = "gallery"
 HELP = "write one PNG: RGB, depth and a view of every scene"
@@ -24,9 +25,9 @@ def run(args) -> int:
 
     ids = [s for s in args.scenes.split(",") if s]
     if not ids:
-        raise ValueError("--scenes names no scene; give comma-separated scene ids or leave it out for all")
+        raise ConfigError("--scenes names no scene; give comma-separated scene ids or leave it out for all")
     if args.out.suffix.lower() != ".png":
-        raise ValueError(f"--out must be a .png file, got {args.out}")
+        raise ConfigError(f"--out must be a .png file, got {args.out}")
     for scene_id in ids:
         scene_config(scene_id)  # unknown ids: one clear line
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from experiments.cli_options import Number, add_seed, out_path
 from experiments.limits import MAX_MEASURE
+from sim.errors import ConfigError
 
 NAME = "measure"
 HELP = "measure the classical estimators against ground truth (JSON)"
@@ -27,7 +28,7 @@ def run(args) -> int:
     from sim.files import write_text_atomic
 
     if args.what not in MEASURES:
-        raise ValueError(f"unknown measurement {args.what!r}; valid: {', '.join(MEASURES)}")
+        raise ConfigError(f"unknown measurement {args.what!r}; valid: {', '.join(MEASURES)}")
     kwargs = {"repeats": args.repeats} if args.what == "angles" else {"frames": args.frames}
     if args.what == "anchors":
         kwargs["data"] = args.data

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.cli_options import out_path
+from sim.errors import ConfigError
 
 NAME = "report"
 HELP = "S0-style tables (Markdown + CSV) and a Pareto plot from run folders"
@@ -24,7 +25,7 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     missing = [str(d) for d in args.dirs if not d.is_dir()]
     if missing:
-        raise ValueError(f"not a run folder: {', '.join(missing)}")
+        raise ConfigError(f"not a run folder: {', '.join(missing)}")
     if args.ship is not None:
         from experiments.results import ship_run
 
@@ -37,7 +38,7 @@ def run(args) -> int:
         print(readme_table(args.dirs, args.table or args.by, args.before), end="")
         return 0
     if args.out is None:
-        raise ValueError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
+        raise ConfigError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
     from experiments.report import write_report
 
     print(write_report(args.dirs, args.out))

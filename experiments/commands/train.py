@@ -6,6 +6,7 @@ from pathlib import Path
 
 from detector.training_limits import TRAINING_LIMITS
 from experiments.cli_options import Number, add_resume, add_seed, bool_or_number, out_path, pairs
+from sim.errors import ConfigError
 
 NAME = "train"
 HELP = "train a detector on binpick datasets (CPU, checkpoints, --resume)"
@@ -51,7 +52,7 @@ def run(args) -> int:
         from detector.msgd.train import MSGDTrainConfig, train_msgd
 
         if args.soe_sets:
-            raise ValueError("--soe-set belongs to --model soe-yolov8-n|s")
+            raise ConfigError("--soe-set belongs to --model soe-yolov8-n|s")
         options = {k: bool_or_number(k, v, "--msgd-set") for k, v in pairs(args.msgd_sets, "--msgd-set").items()}
         cfg = MSGDTrainConfig(data=data, out=str(args.out), msgd=options, epochs=args.epochs, iters=args.iters or 60,
                               batch=args.batch, crop=args.imgsz, folds=args.folds, fold=args.fold,
@@ -61,7 +62,7 @@ def run(args) -> int:
         from detector.yolo.train import TrainConfig, train
 
         if args.msgd_sets or args.folds:
-            raise ValueError("--msgd-set and --folds belong to --model msgd")
+            raise ConfigError("--msgd-set and --folds belong to --model msgd")
         soe = {k: bool_or_number(k, v, "--soe-set") for k, v in pairs(args.soe_sets, "--soe-set").items()}
         cfg = TrainConfig(model=args.model, data=data, out=str(args.out), epochs=args.epochs, batch=args.batch,
                           crop=args.imgsz, iters=args.iters, seed=args.seed, soe=soe, pairs=args.pairs,

@@ -8,6 +8,7 @@ from sim.cells.drum import DrumCell
 from sim.cells.fixture import FixtureCell
 from sim.cells.table import HouseholdTable
 from sim.cells.tray import TrayCell
+from sim.errors import ConfigError
 
 WORKCELLS: dict[str, type[Workcell]] = {
     "tray": TrayCell, "conveyor": SortingConveyor, "bits": BitsConveyor, "fixture": FixtureCell,
@@ -22,4 +23,4 @@ def make_workcell(config) -> Workcell:
     try:
         return WORKCELLS[config.workcell](config)
     except KeyError:
-        raise ValueError(f"unknown workcell {config.workcell!r}; valid: {', '.join(WORKCELLS)}") from None
+        raise ConfigError(f"unknown workcell {config.workcell!r}; valid: {', '.join(WORKCELLS)}") from None

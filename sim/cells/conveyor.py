@@ -13,6 +13,7 @@ import numpy as np
 from sim.catalog import part_type
 from sim.cells.base import PlaceTarget, Workcell, add_open_box, env_geom, in_box
 from sim.cells.nests import NestTargets, nest_row
+from sim.errors import ConfigError
 
 BELT_X = 0.45
 BELT_Y = (-0.45, 0.60)  # m, belt start and end
@@ -67,8 +68,8 @@ class SortingConveyor(_Belt):
         super().__init__(config)
         classes = list(dict.fromkeys(part_type(n).class_name for n in config.part_types))
         if len(classes) > len(SORT_BIN_XY):
-            raise ValueError(f"conveyor sorting has {len(SORT_BIN_XY)} bins, but part_types hold "
-                             f"{len(classes)} classes ({', '.join(classes)})")
+            raise ConfigError(f"conveyor sorting has {len(SORT_BIN_XY)} bins, but part_types hold "
+                              f"{len(classes)} classes ({', '.join(classes)})")
         self.bins = {c: np.array(xy) for c, xy in zip(classes, SORT_BIN_XY, strict=False)}
 
     def build(self, spec) -> None:

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from sim.cells.base import PlaceTarget, env_geom
+from sim.errors import ConfigError
 from sim.parts import PartType
 from sim.robot import PAD_SIZE_M
 
@@ -121,7 +122,7 @@ def nest_row(types: list[PartType], centre, floor_z: float, clearance: float, ax
     axis runs along world y.  Returns the nests by class name and the row length, m (one type per class)."""
     classes = [pt.class_name for pt in types]
     if len(set(classes)) != len(classes):
-        raise ValueError(f"nests are chosen by detected class: give one part type per class, got {classes}")
+        raise ConfigError(f"nests are chosen by detected class: give one part type per class, got {classes}")
     widths = []
     for pt in types:
         lo, hi = pt.rest_extents()
@@ -146,7 +147,7 @@ class NestTargets:
 
     def place_target(self, scene, part, class_name: str) -> PlaceTarget:
         if class_name not in self.nests:
-            raise ValueError(f"no nest for class {class_name!r}; nests: {', '.join(self.nests)}")
+            raise ConfigError(f"no nest for class {class_name!r}; nests: {', '.join(self.nests)}")
         return self.nests[class_name].place_target()
 
     def judge_place(self, scene, part) -> str | None:
