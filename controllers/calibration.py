@@ -22,7 +22,8 @@ from controllers.ik import ArmIK
 from sim.calibration_board import GRIPPER_OFFSET, MIN_VIEWS, corner_points, pattern_size
 from sim.camera import camera_pose_from_mujoco, project
 from sim.poses import rotation_angle, tool_down_pose
-from sim.scene import WRIST_CAMERA, Scene
+from sim.scene import Scene
+from sim.spec_build import WRIST_CAMERA
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,8 @@ from controllers.tools.suction import Suction, SuctionAttempt
 from detector.candidates import GraspPose
 from sim import robot
 from sim.errors import ConfigError, SimulationInvalid
-from sim.scene import Scene, check_simulation, step_physics
+from sim.physics import check_simulation, step_physics
+from sim.scene import Scene
 
 PHASES = (Phase.PREGRASP, Phase.APPROACH, Phase.CLOSE, Phase.LIFT, Phase.HOLD, Phase.TRANSPORT, Phase.PLACE,
           Phase.RETREAT)

@@ -29,7 +29,7 @@ from sim.config import SceneConfig, scene_key
 from sim.errors import ConfigError, SimulationInvalid
 from sim.files import write_fault, write_json_atomic
 from sim.labels import ground_truth
-from sim.scene import step_physics
+from sim.physics import step_physics
 
 FRAME_DT = 1.0 / 30.0
 SPLIT_MODES = ("sequence", "object")

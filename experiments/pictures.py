@@ -119,7 +119,7 @@ def observe_labelled(scene) -> tuple[Frame, np.ndarray]:
 def scene_gallery(scene_ids: list[str], seed: int) -> np.ndarray:
     """One row per scene: the scene camera's RGB (labelled, with the oracle's grasp), its depth, the view."""
     from sim.config import scene_config
-    from sim.scene import VIEW_CAMERA
+    from sim.spec_build import VIEW_CAMERA
 
     images, titles = [], []
     for scene_id in scene_ids:

@@ -31,7 +31,8 @@ from experiments.workers import run_parallel
 from sim import files
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
-from sim.scene import Scene, step_physics
+from sim.physics import step_physics
+from sim.scene import Scene
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -12,23 +12,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim import robot
+from sim import robot, spec_build
 from sim.catalog import part_type
 from sim.cells import make_workcell
-from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE, TOP_CAMERA
+from sim.cells.base import TOP_CAMERA
 from sim.config import SceneConfig
 from sim.errors import ConfigError, SimulationInvalid
 from sim.parts import PartType
+from sim.physics import check_simulation, step_physics
 from sim.poses import tool_down_pose
+from sim.spec_build import WRIST_CAMERA, WRIST_CAMERA_POS
 
-VIEW_CAMERA = "view"
-WRIST_CAMERA = "wrist"
 PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
 PLACEMENT_TRIES = 2000  # rejection-sampling draws per part
-WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the palm, looking down the tool axis
-SUCTION_TIP_Z = 0.245  # m in the gripper body frame: the needle's tip, 115 mm beyond the fingertips
-SUCTION_SITE = "suction_tip"
-FLEX_NODE_SUFFIXES = tuple(f"{a}_{b}_{c}" for a in (0, 1) for b in (0, 1) for c in (0, 1))
 SETTLE_REDRAWS = 3  # a scene that blows up while settling is drawn again this many times (datagen, gym reset)
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
 
@@ -50,202 +46,6 @@ class PartInstance:
     @property
     def deformable(self) -> bool:
         return self.flex_id >= 0
-
-
-def _quat_mul(a, b) -> np.ndarray:
-    out = np.zeros(4)
-    mujoco.mju_mulQuat(out, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
-    return out
-
-
-def _yaw_quat(yaw: float) -> np.ndarray:
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-
-
-def rest_pose(pt: PartType, xy, yaw: float, bottom_z: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position and quaternion (w, x, y, z) of the part frame for a part resting with its footprint
-    centred on world `xy`, long axis at `yaw` rad, lowest point at `bottom_z` m."""
-    lo, hi = pt.rest_extents()
-    quat = _quat_mul(_yaw_quat(yaw), pt.rest_quat)
-    c, s = np.cos(yaw), np.sin(yaw)
-    mid = (lo + hi) / 2
-    offset = np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1], lo[2]])
-    return np.array([xy[0], xy[1], bottom_z]) - offset, quat
-
-
-def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Generator) -> dict:
-    """Options, lights, table and view camera; returns the light's draws (level, direction)."""
-    spec.option.timestep = config.timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10.0
-    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SPECULATIVE
-    spec.visual.global_.offwidth = max(config.width, 640)
-    spec.visual.global_.offheight = max(config.height, 480)
-    spec.visual.quality.offsamples = 4 if config.quality else 0
-    spec.visual.quality.shadowsize = 4096 if config.quality else 0
-    spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
-    spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
-    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
-    spec.stat.extent = 1.5
-    spec.stat.center = [0.3, 0.0, 0.2]
-    rnd = config.randomize  # draws only for what is randomized, so other scenes keep their layouts
-    key = float(rng.choice(rnd.light_levels)) if rnd.light_levels else config.light
-    direction = [0.0, -0.2, -1.0]
-    if rnd.light_dir_deg:
-        tilt, azimuth = np.radians(rnd.light_dir_deg) * np.sqrt(rng.uniform()), rng.uniform(-np.pi, np.pi)
-        direction = [np.sin(tilt) * np.cos(azimuth), -0.2 + np.sin(tilt) * np.sin(azimuth), -1.0]
-    wb = spec.worldbody
-    wb.add_light(name="key", pos=[0.45, 0.3, 1.6], dir=direction, diffuse=[0.75 * key] * 3,
-                 specular=[0.2 * key] * 3, castshadow=config.quality)
-    wb.add_light(name="fill", pos=[-0.5, -0.5, 1.5], dir=[0.4, 0.3, -1.0], diffuse=[0.15 * key] * 3,
-                 specular=[0.0] * 3, castshadow=False)
-    table = wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.8, 0.8, 0.02], pos=[0.3, 0.0, -0.02],
-                        rgba=[0.45, 0.42, 0.38, 1])
-    table.contype, table.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
-    wb.add_camera(name=VIEW_CAMERA, pos=[1.25, -0.9, 0.85], xyaxes=[0.6, 0.8, 0, -0.35, 0.26, 0.9], fovy=45)
-    return {"light_level": key, "light_dir": [float(x) for x in direction]}
-
-
-def _add_suction_needle(spec: mujoco.MjSpec) -> None:
-    """S2's needle gripper: a thin suction needle from the palm past the (open) fingers."""
-    gripper = spec.body("gripper")
-    g = gripper.add_geom(name="needle", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0.05, 0, 0, SUCTION_TIP_Z],
-                         size=[0.005, 0, 0], rgba=[0.8, 0.8, 0.82, 1], density=0.0, group=2)
-    g.contype, g.conaffinity = 2, 1
-    gripper.add_site(name=SUCTION_SITE, pos=[0, 0, SUCTION_TIP_Z], size=[0.003, 0, 0], group=4)
-
-
-def _bag_xml(index: int, pt: PartType, rgba: np.ndarray, centre: np.ndarray, yaw: float) -> tuple[str, str]:
-    """MJCF of a soft bag: a box flex with trilinear nodes (24 DOF) kept in shape by a strain equality,
-    and one inactive suction `connect` per node, switched on by the executor.  Returns (worldbody
-    element, equality elements).  (MjSpec has no flexcomp; attaching a parsed flexcomp flattens its
-    grid in MuJoCo 4.0.1, so the scene is compiled from XML where it holds bags.)"""
-    half = np.array(pt.primitives[0].size)
-    q = _yaw_quat(yaw)
-    name = f"part{index}_b"
-    body = f"""
-    <flexcomp name="{name}" type="grid" count="3 3 2" spacing="{half[0]} {half[1]} {2 * half[2]}" radius="0.003"
-              pos="{centre[0]} {centre[1]} {centre[2]}" quat="{q[0]} {q[1]} {q[2]} {q[3]}" mass="{pt.mass}" dim="3"
-              dof="trilinear" rgba="{' '.join(f'{c:.3f}' for c in rgba)}">
-      <contact condim="3" solref="0.004 1" selfcollide="none" contype="{ENV_CONTYPE}" conaffinity="{ENV_CONAFFINITY}"
-               friction="0.9"/>
-      <edge equality="strain" solref="0.01 1"/>
-    </flexcomp>"""
-    eqs = "".join(f'\n    <connect name="{name}_suction_{sfx}" body1="gripper" body2="{name}_{sfx}" anchor="0 0 0" '
-                  f'active="false" solref="0.01 1"/>' for sfx in FLEX_NODE_SUFFIXES)
-    return body, eqs
-
-
-def _compile_with_bags(spec: mujoco.MjSpec, bags: list[tuple[str, str]]) -> mujoco.MjModel:
-    xml = spec.to_xml()
-    i = xml.rindex("</worldbody>")
-    xml = xml[:i] + "".join(b for b, _ in bags) + "\n  " + xml[i:]
-    i = xml.rindex("</mujoco>")
-    xml = xml[:i] + "  <equality>" + "".join(e for _, e in bags) + "\n  </equality>\n" + xml[i:]
-    return mujoco.MjSpec.from_string(xml).compile()
-
-
-def _randomize_surfaces(spec: mujoco.MjSpec, floor_geoms: tuple[str, ...], rng: np.random.Generator) -> dict:
-    """A drawn colour and a speckled texture (random dots of another drawn colour) for the table and the
-    floors parts lie on; returns the draws (geom -> base colour, dot colour, dot density)."""
-    drawn = {}
-    for name in floor_geoms:
-        geom = spec.geom(name)
-        if geom is None:
-            continue
-        base, dots = rng.uniform(0.15, 0.75, 3), rng.uniform(0.1, 0.9, 3)
-        density = float(rng.uniform(0.02, 0.2))
-        drawn[name] = [base.round(4).tolist(), dots.round(4).tolist(), round(density, 4)]
-        spec.add_texture(name=f"{name}_texture", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT, width=256, height=256, rgb1=base.tolist(),
-                         rgb2=base.tolist(), mark=mujoco.mjtMark.mjMARK_RANDOM, random=density,
-                         markrgb=dots.tolist())
-        mat = spec.add_material(name=f"{name}_material", texrepeat=[4, 4], texuniform=True)
-        textures = list(mat.textures)
-        textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = f"{name}_texture"
-        mat.textures = textures
-        geom.material = mat.name
-        geom.rgba = [1.0, 1.0, 1.0, 1.0]
-    return drawn
-
-
-def _add_wrist_camera(spec: mujoco.MjSpec, fovy: float) -> None:
-    gripper = spec.body("gripper")
-    gripper.add_camera(name=WRIST_CAMERA, pos=list(WRIST_CAMERA_POS), quat=[0.0, 1.0, 0.0, 0.0], fovy=fovy)
-
-
-def _mesh_name(spec: mujoco.MjSpec, name: str, mesh) -> str:
-    if spec.mesh(name) is None:
-        m = spec.add_mesh(name=name)
-        m.uservert = np.asarray(mesh.vertices, dtype=np.float32).ravel().tolist()
-        m.userface = np.asarray(mesh.faces, dtype=np.int32).ravel().tolist()
-    return name
-
-
-def _add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray) -> None:
-    look = pt.look
-    mat = spec.add_material(name=f"part{index}_mat", rgba=rgba.tolist(), specular=look.specular,
-                            shininess=look.shininess, reflectance=look.reflectance)
-    body = spec.worldbody.add_body(name=f"part{index}")
-    body.add_freejoint(name=f"part{index}_free")
-    for k, prim in enumerate(pt.primitives):
-        kw = dict(name=f"part{index}_c{k}", pos=list(prim.pos), quat=list(prim.quat), density=pt.collision_density,
-                  group=3, condim=6, friction=[0.5, 0.01, 0.0005], solref=[0.002, 1.0],
-                  solimp=[0.95, 0.99, 0.0005, 0.5, 2], rgba=rgba.tolist())
-        if prim.kind == "hexprism":
-            mesh = _mesh_name(spec, f"hex_{prim.size[0]:.5f}_{prim.size[1]:.5f}", prim.mesh_local())
-            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **kw)
-        elif prim.kind == "cylinder":
-            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[*prim.size, 0.0], **kw)
-        else:
-            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(prim.size), **kw)
-        g.contype, g.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
-    body.add_geom(name=f"part{index}_v", type=mujoco.mjtGeom.mjGEOM_MESH,
-                  meshname=_mesh_name(spec, f"visual_{pt.name}", pt.visual_mesh()), contype=0, conaffinity=0,
-                  group=2, density=0.0, material=mat.name)
-
-
-CLUTTER_KINDS = ("label", "cable")
-
-
-def step_physics(m: mujoco.MjModel, d: mujoco.MjData, steps: int, when: str) -> None:
-    """`steps` MuJoCo steps.  A fatal MuJoCo error (an exploding contact set overflowing the arena,
-    mj_stackAlloc) is SimulationInvalid, as a blow-up is: the state is beyond what the model can hold."""
-    try:
-        for _ in range(steps):
-            mujoco.mj_step(m, d)
-    except mujoco.FatalError as e:
-        raise SimulationInvalid(f"simulation failed while {when}: {str(e).splitlines()[0]}") from None
-
-
-def check_simulation(m: mujoco.MjModel, d: mujoco.MjData, when: str) -> None:
-    """Raise SimulationInvalid where the state is non-finite or MuJoCo warned (it then resets the state
-    itself, which would otherwise pass for parts at rest)."""
-    bad = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
-    if bad or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-        raise SimulationInvalid(f"simulation unstable while {when}: {', '.join(bad) or 'non-finite state'}")
-
-
-def _add_clutter(spec: mujoco.MjSpec, index: int, rng: np.random.Generator) -> tuple[str, float]:
-    """A light occluder: a paper label (thin box) or a piece of cable (capsule).  Returns (kind, radius m)."""
-    body = spec.worldbody.add_body(name=f"clutter{index}")
-    body.add_freejoint(name=f"clutter{index}_free")
-    kind = CLUTTER_KINDS[int(rng.integers(0, 2))]
-    if kind == "label":
-        size = [rng.uniform(0.010, 0.018), rng.uniform(0.007, 0.012), 0.0004]
-        g = body.add_geom(name=f"clutter{index}_g", type=mujoco.mjtGeom.mjGEOM_BOX, size=size, density=700.0,
-                          rgba=[0.95, 0.95, rng.uniform(0.6, 0.95), 1], group=2)
-        radius = float(np.hypot(size[0], size[1]))
-    else:
-        half = rng.uniform(0.02, 0.035)
-        colour = [[0.1, 0.1, 0.1, 1], [0.15, 0.3, 0.7, 1], [0.7, 0.15, 0.1, 1]][int(rng.integers(0, 3))]
-        g = body.add_geom(name=f"clutter{index}_g", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.0018, half, 0],
-                          quat=[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0], density=1400.0, rgba=colour, group=2)
-        radius = half + 0.002
-    g.contype, g.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
-    g.condim, g.friction = 4, [0.7, 0.01, 0.0005]
-    return kind, radius
 
 
 def start_tcp(config: SceneConfig, cell) -> np.ndarray | None:
@@ -344,45 +144,32 @@ class Scene:
         cfg = self.config
         layout = self.sample_layout(rng)
         spec = robot.robot_spec(cfg.robot)
-        draws = _add_environment(spec, cfg, look_rng)
+        draws = spec_build.add_environment(spec, cfg, look_rng)
         self.cell.build(spec)
         if cfg.randomize.surfaces:
-            draws["surfaces"] = _randomize_surfaces(spec, self.cell.floor_geoms, look_rng)
+            draws["surfaces"] = spec_build.randomize_surfaces(spec, self.cell.floor_geoms, look_rng)
         if cfg.camera_mount == "wrist":
-            _add_wrist_camera(spec, cfg.fovy)
+            spec_build.add_wrist_camera(spec, cfg.fovy)
         if self.tool == "suction":
-            _add_suction_needle(spec)
-        jit = cfg.randomize
-        cam_pos = self.cell.top_camera_position()
-        angles = np.zeros(3)
-        if jit.camera_mm or jit.camera_deg:
-            cam_pos += look_rng.uniform(-1, 1, 3) * jit.camera_mm / 1000
-            angles = look_rng.uniform(-1, 1, 3) * np.radians(jit.camera_deg)
-        self.cell.add_top_camera(spec, cam_pos, yaw_jitter=angles[2], tilt=(angles[0], angles[1]))
-        draws.update(camera_offset_mm=[float(x) for x in 1000 * (cam_pos - self.cell.top_camera_position())],
-                     camera_angles_deg=[float(x) for x in np.degrees(angles)], sensor_seed=[int(seed), 11],
-                     part_rgba=[])
-        bags: list[tuple[str, str]] = []
-        for i, (pt, xy, yaw, bottom) in enumerate(layout):
-            look = pt.look
-            spread = look.colour_jitter * (2.0 if jit.colours else 1.0)
-            per_channel = jit.colours or pt.deformable  # wash bags come in many colours
-            tint = rng.uniform(-spread, spread, 3) if per_channel else np.full(3, rng.uniform(-spread, spread))
-            rgba = np.clip(np.array(look.rgba) + [*tint, 0.0], 0.0, 1.0)
-            draws["part_rgba"].append([round(float(c), 4) for c in rgba[:3]])
-            if pt.deformable:
-                bags.append(_bag_xml(i, pt, rgba, np.array([xy[0], xy[1], bottom + pt.height / 2]), yaw))
-            else:
-                _add_part(spec, i, pt, rgba)
-        clutter = [_add_clutter(spec, i, rng) for i in range(cfg.clutter)]
+            spec_build.add_suction_needle(spec)
+        draws.update(spec_build.add_top_camera(spec, self.cell, cfg.randomize, look_rng), sensor_seed=[int(seed), 11])
+        bags, draws["part_rgba"] = spec_build.add_parts(spec, layout, rng, cfg.randomize.colours)
+        clutter = [spec_build.add_clutter(spec, i, rng) for i in range(cfg.clutter)]
         if calibration_board is not None:
             from sim.calibration_board import add_board
 
             add_board(spec, calibration_board, np.array([*self.cell.pick_centre, self.cell.floor_z]))
         self.close()
-        self.model = _compile_with_bags(spec, bags) if bags else robot.compile_spec(spec)
+        self.model = spec_build.compile_with_bags(spec, bags) if bags else robot.compile_spec(spec)
         self.data = mujoco.MjData(self.model)
-        m, d = self.model, self.data
+        self._place(layout, clutter, rng)
+        self._start_arm()
+        self.seed = seed
+        self.draws = draws
+
+    def _place(self, layout, clutter: list[tuple[str, float]], rng: np.random.Generator) -> None:
+        """Index the compiled parts and occluders and put them at their drop poses (occluders above the parts)."""
+        cfg, m = self.config, self.model
         self.parts = []
         top = max([z + pt.height for pt, _, _, z in layout], default=self.cell.floor_z)
         for i, (pt, xy, yaw, bottom) in enumerate(layout):
@@ -397,14 +184,19 @@ class Scene:
             body = m.body(f"part{i}")
             geoms = tuple(range(body.geomadr[0], body.geomadr[0] + body.geomnum[0]))
             self.parts.append(PartInstance(i, pt, body.id, geoms))
-            self._set_free_pose(body.id, *rest_pose(pt, xy, yaw, bottom))
+            self._set_free_pose(body.id, *spec_build.rest_pose(pt, xy, yaw, bottom))
         self.clutter_body_ids = []
         for i, (_, radius) in enumerate(clutter):
             body = m.body(f"clutter{i}")
             self.clutter_body_ids.append(body.id)
             half = np.maximum(self.cell.pick_half - radius, 0.005)
             xy = self.cell.pick_centre + rng.uniform(-half, half)
-            self._set_free_pose(body.id, np.array([*xy, top + 0.01 + 0.006 * i]), _yaw_quat(rng.uniform(-np.pi, np.pi)))
+            self._set_free_pose(body.id, np.array([*xy, top + 0.01 + 0.006 * i]),
+                                spec_build.yaw_quat(rng.uniform(-np.pi, np.pi)))
+
+    def _start_arm(self) -> None:
+        """The arm's joint and actuator handles, and the arm at its start pose, gripper open."""
+        m, d = self.model, self.data
         self.arm_qadr = np.array([m.joint(j).qposadr[0] for j in robot.ARM_JOINTS])
         self.arm_dofadr = np.array([m.joint(j).dofadr[0] for j in robot.ARM_JOINTS])
         self.arm_actuators = np.array([m.actuator(a).id for a in robot.ARM_ACTUATORS])
@@ -414,8 +206,6 @@ class Scene:
         d.ctrl[self.arm_actuators] = self.start_qpos
         d.ctrl[self.gripper_actuator] = robot.GRIPPER_STROKE
         mujoco.mj_forward(m, d)
-        self.seed = seed
-        self.draws = draws
 
     def _start_qpos(self) -> np.ndarray:
         """The arm's start pose: the one handed to the constructor, else home (the UR5e's keyframe) where
@@ -438,7 +228,8 @@ class Scene:
     def place_part(self, index: int, xy, yaw: float, drop: float = 0.002) -> None:
         """Put part `index` resting at pick-area position xy (world m), long axis at `yaw` rad (then settle)."""
         part = self.parts[index]
-        self._set_free_pose(part.body_id, *rest_pose(part.type, np.asarray(xy, float), yaw, self.cell.floor_z + drop))
+        self._set_free_pose(part.body_id, *spec_build.rest_pose(part.type, np.asarray(xy, float), yaw,
+                                                                self.cell.floor_z + drop))
         mujoco.mj_forward(self.model, self.data)
 
     def settle(self, lin_tol: float = 0.002, ang_tol: float = 0.05, still_steps: int = 50) -> float:

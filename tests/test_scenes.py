@@ -157,7 +157,7 @@ def test_an_arena_overflow_is_a_sim_invalid_not_a_crash():
     """MuJoCo's fatal error when an exploding contact set overflows the arena (soak: bin-dense-v0 trial 202 of
     seed 0 while settling) is SimulationInvalid, which trials record as SIM_INVALID."""
     from sim.errors import SimulationInvalid
-    from sim.scene import step_physics
+    from sim.physics import step_physics
 
     boxes = "".join(f'<body pos="0 0 {0.01 * i}"><freejoint/><geom type="box" size=".05 .05 .05"/></body>'
                     for i in range(30))

@@ -17,7 +17,7 @@ from controllers.motion import Motion, limit_tilt
 from controllers.tools.base import ToolAttempt
 from sim import robot
 from sim.poses import tool_down_pose
-from sim.scene import SUCTION_SITE
+from sim.spec_build import SUCTION_SITE
 
 SUCTION_REACH_M = 0.032  # the needle takes hold of a surface it touches this close to its tip
 SUCTION_NODES = 4  # the bag's nodes nearest the tip that the suction holds

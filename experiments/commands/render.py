@@ -19,7 +19,7 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from controllers.start_pose import make_scene
     from experiments.pictures import contact_sheet, depth_image, observe_labelled, segmentation_image, write_png
-    from sim.scene import VIEW_CAMERA
+    from sim.spec_build import VIEW_CAMERA
 
     config = scene_config_of(args)
     args.out.mkdir(parents=True, exist_ok=True)

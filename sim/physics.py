@@ -1,0 +1,27 @@
+"""Stepping MuJoCo and telling a blown-up simulation: every step of binpick goes through step_physics, and
+every check of a state through check_simulation; both raise SimulationInvalid."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from sim.errors import SimulationInvalid
+
+
+def step_physics(m: mujoco.MjModel, d: mujoco.MjData, steps: int, when: str) -> None:
+    """`steps` MuJoCo steps.  A fatal MuJoCo error (an exploding contact set overflowing the arena,
+    mj_stackAlloc) is SimulationInvalid, as a blow-up is: the state is beyond what the model can hold."""
+    try:
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+    except mujoco.FatalError as e:
+        raise SimulationInvalid(f"simulation failed while {when}: {str(e).splitlines()[0]}") from None
+
+
+def check_simulation(m: mujoco.MjModel, d: mujoco.MjData, when: str) -> None:
+    """Raise SimulationInvalid where the state is non-finite or MuJoCo warned (it then resets the state
+    itself, which would otherwise pass for parts at rest)."""
+    bad = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
+    if bad or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        raise SimulationInvalid(f"simulation unstable while {when}: {', '.join(bad) or 'non-finite state'}")
