@@ -84,7 +84,8 @@ def pairs(items: list[str], what: str) -> dict[str, str]:
 
 def scene_config_of(args):
     """The SceneConfig of --scene with the --set overrides applied."""
-    from sim.config import apply_overrides, scene_config
+    from sim.config import scene_config
+    from sim.overrides import apply_overrides
 
     return apply_overrides(scene_config(args.scene), pairs(args.sets, "--set"))
 
