@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -34,10 +35,9 @@ def _detection(image_id: int, box, score: float, class_id: int) -> dict:
             "score": float(score)}
 
 
-def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_args: dict | None = None) -> dict:
-    ids = dataset.split_ids(root, split)
-    if not ids:
-        raise dataset.DatasetError(f"split {split!r} of {root} has no frames")
+def _ground_truth(root: Path, split: str, ids: list[str]) -> tuple[dict, dict, dict]:
+    """The split's COCO file (checked against splits.json), its image id of every frame, and the grasp
+    rectangles of every image."""
     coco_path = root / "coco" / f"{split}.json"
     if not coco_path.is_file():
         raise dataset.DatasetError(f"{coco_path} is missing; rerun datagen with --resume")
@@ -55,52 +55,51 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     rects_of = {}
     for a in gt["annotations"]:
         rects_of.setdefault(a["image_id"], []).extend(np.array(r) for r in a.get("grasp_rects", ()))
+    return gt, image_of, rects_of
+
+
+@dataclass
+class _Collected:
+    """What the frames of a split gave: detections (every box above the detector's floor), detections at the
+    proposer's own threshold, latencies ms, the top candidate's rectangle and the labeled rectangles of every
+    frame, centre errors px / mm of matched boxes, example pictures, and whether any candidate had a box."""
+
+    detections: list = field(default_factory=list)
+    at_threshold: list = field(default_factory=list)
+    latencies: list = field(default_factory=list)
+    top_rects: list = field(default_factory=list)
+    gt_rects: list = field(default_factory=list)
+    err_px: list = field(default_factory=list)
+    err_mm: list = field(default_factory=list)
+    examples: list = field(default_factory=list)
+    boxed: bool = False
+
+
+def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_args: dict | None = None) -> dict:
+    """Run a proposer over a dataset split; write metrics.json, metrics.md, examples.png and the plots to out."""
+    ids = dataset.split_ids(root, split)
+    if not ids:
+        raise dataset.DatasetError(f"split {split!r} of {root} has no frames")
+    gt, image_of, rects_of = _ground_truth(root, split, ids)
     proposer = make_proposer(proposer_name, **(proposer_args or {}))
     overlap = warn_overlap(proposer_name, proposer, dataset.training_record([(root, fid) for fid in ids])[0]["scenes"])
     out.mkdir(parents=True, exist_ok=True)
-    detections, at_threshold, latencies, top_rects, gt_rects, err_px, err_mm, examples = [], [], [], [], [], [], [], []
-    boxed = False
-    for fid in ids:
-        rec = dataset.read_record(root, fid)
-        frame = dataset.load_frame(root, fid, rec)
-        obs = observation_of(frame, rec.get("camera") or TOP_CAMERA)
-        truth = Truth(seg=frame.seg, labels=frame.labels, K=frame.K, T_world_camera=frame.T_world_camera)
-        t0 = time.perf_counter()
-        candidates = propose(proposer, obs, truth)
-        latencies.append(1000 * (time.perf_counter() - t0))
-        image_id = image_of[fid]
-        for c in candidates:
-            if c.box is not None:
-                boxed = True
-                at_threshold.append(_detection(image_id, c.box, c.score if c.confidence is None else c.confidence,
-                                               c.class_id))
-                match = max(frame.labels, key=lambda lab: evaluation.box_iou(c.box, lab.box), default=None)
-                if match is not None and evaluation.box_iou(c.box, match.box) >= 0.5:
-                    e = float(np.hypot(c.u - match.center_uv[0], c.v - match.center_uv[1]))
-                    err_px.append(e)
-                    err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
-        if hasattr(proposer, "detect"):  # every box above the floor, before any grasp stage: mAP as the field takes it
-            detections += [_detection(image_id, d.box, d.score, d.class_id) for d in proposer.detect(obs)]
-        if len(examples) < EXAMPLES:
-            examples.append(pictures.proposals_image(frame, candidates))
-        top = candidates[0] if candidates else None
-        top_rects.append(None if top is None else top.rect if top.rect is not None else _candidate_rect(top, frame))
-        gt_rects.append(rects_of.get(image_id, []))
-    if boxed:
-        metrics = evaluation.coco_metrics(gt, detections if hasattr(proposer, "detect") else at_threshold)
-        metrics["at_threshold"] = evaluation.operating_point(gt, at_threshold)
+    c = _collect(proposer, root, ids, image_of, rects_of)
+    if c.boxed:
+        metrics = evaluation.coco_metrics(gt, c.detections if hasattr(proposer, "detect") else c.at_threshold)
+        metrics["at_threshold"] = evaluation.operating_point(gt, c.at_threshold)
     else:  # a proposer without boxes (S4's rectangles): no detection metrics, not zeros
         metrics = {k: None for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small", "recall50",
                                      "at_threshold")}
         metrics.update(ap_by_size={}, pr_curve={})
-    metrics.update(evaluation.cornell_accuracy(top_rects, gt_rects))
-    lat = np.asarray(latencies)
+    metrics.update(evaluation.cornell_accuracy(c.top_rects, c.gt_rects))
+    lat = np.asarray(c.latencies)
     metrics.update(
         proposer=proposer_name, **describe(proposer), data=str(root), split=split, frames=len(ids),
-        detections=len(detections), detections_at_threshold=len(at_threshold), overlap_warning=overlap,
-        center_error_px=float(np.mean(err_px)) if err_px else None,
-        center_error_px_median=float(np.median(err_px)) if err_px else None,
-        center_error_mm=float(np.mean(err_mm)) if err_mm else None,
+        detections=len(c.detections), detections_at_threshold=len(c.at_threshold), overlap_warning=overlap,
+        center_error_px=float(np.mean(c.err_px)) if c.err_px else None,
+        center_error_px_median=float(np.median(c.err_px)) if c.err_px else None,
+        center_error_mm=float(np.mean(c.err_mm)) if c.err_mm else None,
         latency_ms=float(lat.mean()), latency_ms_p95=float(np.percentile(lat, 95)),
     )
     net = getattr(proposer, "net", None)
@@ -110,8 +109,8 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         H, W = dataset.load_frame(root, ids[0]).shape
         metrics["network"] = profile(net, H, W, backend=getattr(proposer, "backend", "torch"))
     title = f"{proposer_name} on {root.name}/{split}"
-    titles = [f"{proposer_name}, frame {fid}" for fid in ids[:len(examples)]]
-    pictures.write_png(out / "examples.png", pictures.contact_sheet(examples, titles))
+    titles = [f"{proposer_name}, frame {fid}" for fid in ids[:len(c.examples)]]
+    pictures.write_png(out / "examples.png", pictures.contact_sheet(c.examples, titles))
     plots.pr_curves(metrics["pr_curve"], out / "pr_curve.png", title)
     plots.ap_by_size(metrics["ap_by_size"], out / "ap_by_size.png", title)
     write_json_atomic(out / "metrics.json", metrics)
@@ -120,6 +119,38 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     metrics["table"] = table
     return metrics
 
+
+def _collect(proposer, root: Path, ids: list[str], image_of: dict, rects_of: dict) -> _Collected:
+    """Every frame of the split through the proposer, each as an Observation (its truth stays here)."""
+    c = _Collected()
+    for fid in ids:
+        rec = dataset.read_record(root, fid)
+        frame = dataset.load_frame(root, fid, rec)
+        obs = observation_of(frame, rec.get("camera") or TOP_CAMERA)
+        truth = Truth(seg=frame.seg, labels=frame.labels, K=frame.K, T_world_camera=frame.T_world_camera)
+        t0 = time.perf_counter()
+        candidates = propose(proposer, obs, truth)
+        c.latencies.append(1000 * (time.perf_counter() - t0))
+        image_id = image_of[fid]
+        for cand in candidates:
+            if cand.box is not None:
+                c.boxed = True
+                c.at_threshold.append(_detection(image_id, cand.box,
+                                                 cand.score if cand.confidence is None else cand.confidence,
+                                                 cand.class_id))
+                match = max(frame.labels, key=lambda lab: evaluation.box_iou(cand.box, lab.box), default=None)
+                if match is not None and evaluation.box_iou(cand.box, match.box) >= 0.5:
+                    e = float(np.hypot(cand.u - match.center_uv[0], cand.v - match.center_uv[1]))
+                    c.err_px.append(e)
+                    c.err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
+        if hasattr(proposer, "detect"):  # every box above the floor, before any grasp stage: mAP as the field takes it
+            c.detections += [_detection(image_id, d.box, d.score, d.class_id) for d in proposer.detect(obs)]
+        if len(c.examples) < EXAMPLES:
+            c.examples.append(pictures.proposals_image(frame, candidates))
+        top = candidates[0] if candidates else None
+        c.top_rects.append(None if top is None else top.rect if top.rect is not None else _candidate_rect(top, frame))
+        c.gt_rects.append(rects_of.get(image_id, []))
+    return c
 
 def _f(x, digits=3) -> str:
     return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
