@@ -21,6 +21,7 @@ from scipy.spatial.transform import Rotation
 from controllers.ik import ArmIK
 from sim.calibration_board import GRIPPER_OFFSET, MIN_VIEWS, corner_points, pattern_size
 from sim.camera import camera_pose_from_mujoco, project
+from sim.errors import ConfigError
 from sim.poses import rotation_angle, tool_down_pose
 from sim.scene import Scene
 from sim.spec_build import WRIST_CAMERA
@@ -110,6 +111,43 @@ def calibrate(scene: Scene, seed: int, views: int = 20, rng_seed: int = 0) -> Ca
     ik, rng = ArmIK(robot=scene.config.robot), np.random.default_rng([rng_seed, seed, 3])
     renderer = scene.renderer
     W, H = scene.config.width, scene.config.height
+    gripper = m.body("gripper").id
+    q_start = scene.start_qpos.copy()
+    obj_pts, img_pts, T_world_grippers = _board_views(scene, mount, views, ik, rng)
+    if len(img_pts) < MIN_VIEWS:
+        raise ConfigError(f"the board was found in {len(img_pts)} views; calibration needs {MIN_VIEWS}")
+    flags = cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+    K0 = np.array([[1.0, 0.0, W / 2], [0.0, 1.0, H / 2], [0.0, 0.0, 1.0]])
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj_pts, img_pts, (W, H), K0, None, flags=flags)
+    R_t2c = [cv2.Rodrigues(r)[0] for r in rvecs]
+    t_t2c = [t.ravel() for t in tvecs]
+    if wrist:
+        R_g2b = [T[:3, :3] for T in T_world_grippers]
+        t_g2b = [T[:3, 3] for T in T_world_grippers]
+    else:  # eye-to-hand: feed the inverted gripper poses; the result is then camera-to-world
+        inv = [np.linalg.inv(T) for T in T_world_grippers]
+        R_g2b, t_g2b = [T[:3, :3] for T in inv], [T[:3, 3] for T in inv]
+    R_c, t_c = cv2.calibrateHandEye(R_g2b, t_g2b, R_t2c, t_t2c, method=cv2.CALIB_HAND_EYE_PARK)
+    T_hand_eye = _pose(R_c, t_c)
+    d.qpos[scene.arm_qadr] = q_start
+    mujoco.mj_forward(m, d)
+    T_true = renderer.camera_pose(scene.camera)
+    if wrist:
+        T_gripper_camera = T_hand_eye
+        T_est = _pose(d.xmat[gripper].reshape(3, 3), d.xpos[gripper]) @ T_gripper_camera
+    else:
+        T_gripper_camera, T_est = None, T_hand_eye
+    return CalibrationResult(
+        K=K, dist=dist.ravel(), T_world_camera=T_est, T_gripper_camera=T_gripper_camera, reprojection_px=float(rms),
+        position_error_mm=float(1000 * np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])),
+        rotation_error_deg=float(np.degrees(rotation_angle(T_est[:3, :3], T_true[:3, :3]))), views=len(img_pts))
+
+
+def _board_views(scene: Scene, mount: str, views: int, ik: ArmIK, rng: np.random.Generator) -> tuple[list, list, list]:
+    """Up to `views` arm poses where the camera finds the whole board (3 tries a view): the board's corners
+    (board frame, z = 0), where the camera found them (px), and the gripper pose (world) of each view."""
+    m, d, renderer = scene.model, scene.data, scene.renderer
+    wrist = mount == "table"
     board = m.body("calibration_board").id
     gripper = m.body("gripper").id
     corners_board = corner_points(mount)
@@ -145,30 +183,4 @@ def calibrate(scene: Scene, seed: int, views: int = 20, rng_seed: int = 0) -> Ca
         obj_pts.append(obj)
         img_pts.append(corners)
         T_world_grippers.append(_pose(d.xmat[gripper].reshape(3, 3), d.xpos[gripper]))
-    if len(img_pts) < MIN_VIEWS:
-        raise RuntimeError(f"the board was found in {len(img_pts)} views; calibration needs {MIN_VIEWS}")
-    flags = cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
-    K0 = np.array([[1.0, 0.0, W / 2], [0.0, 1.0, H / 2], [0.0, 0.0, 1.0]])
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj_pts, img_pts, (W, H), K0, None, flags=flags)
-    R_t2c = [cv2.Rodrigues(r)[0] for r in rvecs]
-    t_t2c = [t.ravel() for t in tvecs]
-    if wrist:
-        R_g2b = [T[:3, :3] for T in T_world_grippers]
-        t_g2b = [T[:3, 3] for T in T_world_grippers]
-    else:  # eye-to-hand: feed the inverted gripper poses; the result is then camera-to-world
-        inv = [np.linalg.inv(T) for T in T_world_grippers]
-        R_g2b, t_g2b = [T[:3, :3] for T in inv], [T[:3, 3] for T in inv]
-    R_c, t_c = cv2.calibrateHandEye(R_g2b, t_g2b, R_t2c, t_t2c, method=cv2.CALIB_HAND_EYE_PARK)
-    T_hand_eye = _pose(R_c, t_c)
-    d.qpos[scene.arm_qadr] = q_start
-    mujoco.mj_forward(m, d)
-    T_true = renderer.camera_pose(scene.camera)
-    if wrist:
-        T_gripper_camera = T_hand_eye
-        T_est = _pose(d.xmat[gripper].reshape(3, 3), d.xpos[gripper]) @ T_gripper_camera
-    else:
-        T_gripper_camera, T_est = None, T_hand_eye
-    return CalibrationResult(
-        K=K, dist=dist.ravel(), T_world_camera=T_est, T_gripper_camera=T_gripper_camera, reprojection_px=float(rms),
-        position_error_mm=float(1000 * np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])),
-        rotation_error_deg=float(np.degrees(rotation_angle(T_est[:3, :3], T_true[:3, :3]))), views=len(img_pts))
+    return obj_pts, img_pts, T_world_grippers
