@@ -5,6 +5,8 @@ continues only the same config), log.csv (one row per epoch) and training.png.""
 from __future__ import annotations
 
 import csv
+import io
+import time
 import warnings
 from pathlib import Path
 
@@ -12,6 +14,7 @@ import numpy as np
 import torch
 
 from sim.errors import WeightsError
+from sim.files import write_bytes_atomic, write_text_atomic
 
 
 def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn.Module, optimizer,
@@ -42,20 +45,22 @@ def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn
 
 def save_checkpoint(out: Path, train_config: dict, model: torch.nn.Module, optimizer, rng: np.random.Generator,
                     state: dict) -> None:
-    """Write last.pt atomically (a killed run keeps its previous checkpoint)."""
+    """Write last.pt whole or not at all (a killed run keeps its previous checkpoint)."""
+    buffer = io.BytesIO()
     torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "state": state,
                 "train_config": train_config, "sample_rng": rng.bit_generator.state,
-                "torch_rng": torch.get_rng_state()}, out / "last.tmp")
-    (out / "last.tmp").replace(out / "last.pt")
+                "torch_rng": torch.get_rng_state()}, buffer)
+    write_bytes_atomic(out / "last.pt", buffer.getvalue())
 
 
 def write_training_log(out: Path, history: list[dict], losses: tuple[str, ...], metrics: tuple[str, ...]) -> None:
     """Rows of `history` to out/log.csv; the `losses` and `metrics` columns it has, by epoch, to
     out/training.png (metrics in [0, 1], None drawn as a gap)."""
-    with open(out / "log.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(history[0]))
-        w.writeheader()
-        w.writerows(history)
+    text = io.StringIO()
+    w = csv.DictWriter(text, fieldnames=list(history[0]))
+    w.writeheader()
+    w.writerows(history)
+    write_text_atomic(out / "log.csv", text.getvalue())
     from detector.plots import plt
 
     epochs = [h["epoch"] for h in history]
@@ -71,3 +76,57 @@ def write_training_log(out: Path, history: list[dict], losses: tuple[str, ...], 
     fig.tight_layout()
     fig.savefig(out / "training.png")
     plt.close(fig)
+
+
+def fit(out: Path, train_config: dict, model: torch.nn.Module, optimizer, sample_rng: np.random.Generator, *,
+        epochs: int, iters: int, lr_at, batch_loss, evaluate, keep, save_best, losses: tuple[str, ...],
+        metrics: tuple[str, ...], desc: str, resume: bool, patience: int | None = None,
+        progress: bool = True) -> tuple[list[dict], float]:
+    """The training loop both detector families plug into: resume from out/last.pt, epochs of `iters`
+    batches (learning rate lr_at(step) for every parameter group; batch_loss() -> (loss, {part: value});
+    gradients clipped at 10), then evaluate(epoch) -> (metrics row, fitness); keep(fitness, best) says
+    whether this epoch's weights become best.pt (save_best(epoch, row) writes them); a checkpoint and the
+    log after every epoch; training ends early after `patience` epochs without a better fitness.
+    Returns (history: one row per epoch, the best fitness)."""
+    start, best, stale, history = 0, -1.0, 0, []
+    state = load_checkpoint(out, train_config, resume, model, optimizer, sample_rng)
+    if state is not None:
+        start, best, stale, history = state["epoch"] + 1, state["best"], state.get("stale", 0), state["history"]
+    for epoch in range(start, epochs):
+        if patience is not None and stale >= patience:
+            break
+        model.train()
+        t0, sums, lr = time.perf_counter(), {}, 0.0
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=iters, desc=f"{desc} epoch {epoch + 1}/{epochs}", unit="batch")
+        for i in range(iters):
+            lr = lr_at(epoch * iters + i)
+            for g in optimizer.param_groups:
+                g["lr"] = lr
+            loss, parts = batch_loss()
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            optimizer.step()
+            for k, v in parts.items():
+                sums[k] = sums.get(k, 0.0) + v / iters
+            if bar:
+                bar.set_postfix({k: f"{v:.3f}" for k, v in parts.items()})
+                bar.update(1)
+        if bar:
+            bar.close()
+        row_metrics, fitness = evaluate(epoch)
+        row = {"epoch": epoch + 1, "lr": lr, **sums, **row_metrics, "seconds": time.perf_counter() - t0}
+        history.append(row)
+        if keep(fitness, best):
+            best, stale = max(best, fitness), 0
+            save_best(epoch, row_metrics)
+        else:
+            stale += 1
+        save_checkpoint(out, train_config, model, optimizer, sample_rng,
+                        {"epoch": epoch, "best": best, "stale": stale, "history": history})
+        write_training_log(out, history, losses, metrics)
+    return history, best

@@ -11,9 +11,7 @@ with S4's sweeps (the epochs' log shows the first `val_frames` of it).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,9 +26,10 @@ from detector.msgd.infer import predict
 from detector.msgd.loss import MSGDLoss
 from detector.msgd.model import MSGD
 from detector.training_limits import check_training_options
-from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
+from detector.training_run import fit
 from detector.weights_file import save_weights
 from sim.errors import ConfigError
+from sim.files import write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,55 +103,35 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
     samples = RectSamples(train_frames, model_cfg.rgbd, cfg.crop, cfg.seed)
     model = MSGD(model_cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    start, best, history = 0, -1.0, []
-    state = load_checkpoint(out, cfg.to_dict(), resume, model, opt, samples.rng)
-    if state is not None:
-        start, best, history = state["epoch"] + 1, state["best"], state["history"]
-    (out / "train_config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    write_json_atomic(out / "train_config.json", cfg.to_dict())
     loss_fn = MSGDLoss(model_cfg)
     total = cfg.epochs * cfg.iters
     with torch.no_grad():
         shapes = [m.shape[2:] for m in model.eval()(torch.zeros(1, 4 if model_cfg.rgbd else 3, cfg.crop, cfg.crop))]
     groups = anchor_groups(shapes, (cfg.crop, cfg.crop), model_cfg)
-    for epoch in range(start, cfg.epochs):
-        model.train()
-        t0, sums = time.perf_counter(), {}
-        bar = None
-        if progress:
-            from tqdm import tqdm
+    last = {}  # the last validation's full result (best.pt records all of it)
 
-            bar = tqdm(total=cfg.iters, desc=f"msgd epoch {epoch + 1}/{cfg.epochs}", unit="batch")
-        for i in range(cfg.iters):
-            step = epoch * cfg.iters + i
-            for g in opt.param_groups:
-                g["lr"] = cfg.lr * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * step / total)))
-            images, rects = samples.batch(cfg.batch)
-            loss, parts = loss_fn(model(images), groups, rects)
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-            opt.step()
-            for k, v in parts.items():
-                sums[k] = sums.get(k, 0.0) + v / cfg.iters
-            if bar:
-                bar.set_postfix({k: f"{v:.3f}" for k, v in parts.items()})
-                bar.update(1)
-        if bar:
-            bar.close()
-        acc = cornell_on(model, val_frames)
-        row = {"epoch": epoch + 1, **sums, "cornell_accuracy": acc["cornell_accuracy"],
-               "seconds": time.perf_counter() - t0}
-        history.append(row)
-        # Folds keep the last epoch (nothing chosen on the test); otherwise the best, the later on a tie.
-        keep = cfg.folds or acc["cornell_accuracy"] >= best
-        if keep:
-            best = max(best, acc["cornell_accuracy"])
-            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **acc, "train_config": cfg.to_dict(),
-                                                  "training_data": dataset.training_record(train_frames)})
-        save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng, {"epoch": epoch, "best": best, "history": history})
-        write_training_log(out, history, ("grasp", "background", "box"), ("cornell_accuracy",))
-        if cfg.folds and epoch + 1 == cfg.epochs:
-            whole = cornell_on(model, held_out)
-            (out / "fold.json").write_text(json.dumps({"fold": cfg.fold, "folds": cfg.folds, "split_by": cfg.split_by,
-                                                       "test_frames": len(held_out), **whole}, indent=2))
+    def batch_loss():
+        images, rects = samples.batch(cfg.batch)
+        return loss_fn(model(images), groups, rects)
+
+    def evaluate(epoch: int) -> tuple[dict, float]:
+        last.update(cornell_on(model, val_frames))
+        return {"cornell_accuracy": last["cornell_accuracy"]}, last["cornell_accuracy"]
+
+    def save_best(epoch: int, metrics: dict) -> None:
+        save_weights(model, out / "best.pt", {"epoch": epoch + 1, **last, "train_config": cfg.to_dict(),
+                                              "training_data": dataset.training_record(train_frames)})
+
+    # Folds keep the last epoch (nothing chosen on the test); otherwise the best, the later on a tie.
+    history, best = fit(out, cfg.to_dict(), model, opt, samples.rng, epochs=cfg.epochs, iters=cfg.iters,
+                        lr_at=lambda step: cfg.lr * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * step / total))),
+                        batch_loss=batch_loss, evaluate=evaluate,
+                        keep=lambda fitness, best: bool(cfg.folds) or fitness >= best, save_best=save_best,
+                        losses=("grasp", "background", "box"), metrics=("cornell_accuracy",), desc="msgd",
+                        resume=resume, progress=progress)
+    if cfg.folds and history and history[-1]["epoch"] == cfg.epochs and not (out / "fold.json").exists():
+        whole = cornell_on(model, held_out)
+        write_json_atomic(out / "fold.json", {"fold": cfg.fold, "folds": cfg.folds, "split_by": cfg.split_by,
+                                              "test_frames": len(held_out), **whole})
     return {"epochs_run": len(history), "best": best, "history": history, "weights": str(out / "best.pt")}

@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import torch
 from detector import dataset
 from detector.evaluation import coco_metrics
 from detector.training_limits import check_training_options
-from detector.training_run import load_checkpoint, save_checkpoint, write_training_log
+from detector.training_run import fit
 from detector.weights_file import save_weights
 from detector.yolo.config import ModelConfig, SOEConfig
 from detector.yolo.data import DetectionSamples, dataset_class_ids
@@ -25,6 +24,7 @@ from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
 from detector.yolo.yolox import YOLOXLoss
 from sim.errors import ConfigError
+from sim.files import write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,57 +118,30 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         if not dataset.split_ids(root, "val"):
             raise dataset.DatasetError(f"{root} has no validation frames; make more frames or change --splits")
     iters = cfg.iters or max(1, math.ceil(len(samples) / cfg.batch))
-    start, best, stale, history = 0, -1.0, 0, []
-    state = load_checkpoint(out, cfg.to_dict(), resume, model, opt, samples.rng)
-    if state is not None:
-        start, best, stale, history = state["epoch"] + 1, state["best"], state["stale"], state["history"]
-    (out / "train_config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    write_json_atomic(out / "train_config.json", cfg.to_dict())
     loss_fn = (YOLOXLoss(model_cfg.num_classes, model_cfg.strides, model_cfg.box_decode) if model_cfg.yolox_head
                else DetectionLoss(model_cfg))
     total_iters, warmup = cfg.epochs * iters, max(1, int(cfg.warmup_epochs * iters))
-    for epoch in range(start, cfg.epochs):
-        if stale >= cfg.patience:
-            break
-        model.train()
-        t0 = time.perf_counter()
-        sums: dict[str, float] = {}
-        bar = None
-        if progress:
-            from tqdm import tqdm
 
-            bar = tqdm(total=iters, desc=f"{cfg.model} epoch {epoch + 1}/{cfg.epochs}", unit="batch")
-        for i in range(iters):
-            step = epoch * iters + i
-            lr = cfg.lr0 * (cfg.lrf + (1 - cfg.lrf) * 0.5 * (1 + math.cos(math.pi * step / total_iters)))
-            if step < warmup:
-                lr *= (step + 1) / warmup
-            for g in opt.param_groups:
-                g["lr"] = lr
-            images, targets = samples.batch(cfg.batch, cfg.pairs)
-            loss, parts = loss_fn(model(images, targets.small_prior()), targets)
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-            opt.step()
-            for k, v in parts.items():
-                sums[k] = sums.get(k, 0.0) + v / iters
-            if bar:
-                bar.set_postfix({k: f"{v:.3f}" for k, v in parts.items()})
-                bar.update(1)
-        if bar:
-            bar.close()
+    def lr_at(step: int) -> float:  # cosine from lr0 to lr0 * lrf, after a linear warmup
+        lr = cfg.lr0 * (cfg.lrf + (1 - cfg.lrf) * 0.5 * (1 + math.cos(math.pi * step / total_iters)))
+        return lr * ((step + 1) / warmup) if step < warmup else lr
+
+    def batch_loss():
+        images, targets = samples.batch(cfg.batch, cfg.pairs)
+        return loss_fn(model(images, targets.small_prior()), targets)
+
+    def evaluate(epoch: int) -> tuple[dict, float]:
         metrics = validate(model, roots, "val", cfg.val_frames)
-        fitness = 0.1 * metrics["map50"] + 0.9 * metrics["map50_95"]
-        row = {"epoch": epoch + 1, "lr": lr, **sums, **metrics, "seconds": time.perf_counter() - t0}
-        history.append(row)
-        if fitness > best:
-            best, stale = fitness, 0
-            save_weights(model, out / "best.pt", {"epoch": epoch + 1, **metrics, "train_config": cfg.to_dict(),
-                                                  "training_data": training_data})
-        else:
-            stale += 1
-        save_checkpoint(out, cfg.to_dict(), model, opt, samples.rng,
-                        {"epoch": epoch, "best": best, "stale": stale, "history": history})
-        write_training_log(out, history, ("box", "cls", "dfl", "obj", "bd", "grasp", "cons"),
-                           ("map50", "map50_95", "ap_small", "ap_rho_small"))
+        return metrics, 0.1 * metrics["map50"] + 0.9 * metrics["map50_95"]
+
+    def save_best(epoch: int, metrics: dict) -> None:
+        save_weights(model, out / "best.pt", {"epoch": epoch + 1, **metrics, "train_config": cfg.to_dict(),
+                                              "training_data": training_data})
+
+    history, best = fit(out, cfg.to_dict(), model, opt, samples.rng, epochs=cfg.epochs, iters=iters, lr_at=lr_at,
+                        batch_loss=batch_loss, evaluate=evaluate, keep=lambda fitness, best: fitness > best,
+                        save_best=save_best, losses=("box", "cls", "dfl", "obj", "bd", "grasp", "cons"),
+                        metrics=("map50", "map50_95", "ap_small", "ap_rho_small"), desc=cfg.model, resume=resume,
+                        patience=cfg.patience, progress=progress)
     return {"epochs_run": len(history), "best_fitness": best, "history": history, "weights": str(out / "best.pt")}
