@@ -29,10 +29,11 @@ from experiments.overlap import warn_overlap
 from experiments.video import TrialVideo
 from experiments.workers import run_parallel
 from sim import files
+from sim.cells import make_workcell
 from sim.config import SceneConfig, scene_key
 from sim.errors import SimulationInvalid
+from sim.layout import sample_layout
 from sim.physics import step_physics
-from sim.scene import Scene
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,7 +49,7 @@ class TrialSpec:
     def __post_init__(self) -> None:
         results.check_seed(self.seed)
         check_proposer(self.proposer, self.proposer_args)  # the name and options, without loading weights
-        Scene(self.scene_config).sample_layout(np.random.default_rng(0))  # the parts fit (else a clear error)
+        sample_layout(self.scene_config, make_workcell(self.scene_config), np.random.default_rng(0))  # they fit
 
     def trial_seed(self, index: int) -> int:
         """Seed of trial `index`, derived from the run seed (independent streams)."""

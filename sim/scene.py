@@ -18,13 +18,12 @@ from sim.cells import make_workcell
 from sim.cells.base import TOP_CAMERA
 from sim.config import SceneConfig
 from sim.errors import ConfigError, SimulationInvalid
+from sim.layout import sample_layout
 from sim.parts import PartType
 from sim.physics import check_simulation, step_physics
 from sim.poses import tool_down_pose
 from sim.spec_build import WRIST_CAMERA, WRIST_CAMERA_POS
 
-PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
-PLACEMENT_TRIES = 2000  # rejection-sampling draws per part
 SETTLE_REDRAWS = 3  # a scene that blows up while settling is drawn again this many times (datagen, gym reset)
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
 
@@ -78,60 +77,6 @@ class Scene:
         self._renderer = None
 
     # ---- building -------------------------------------------------------------------
-    def sample_layout(self, rng: np.random.Generator, tries: int = 8) -> list[tuple[PartType, np.ndarray, float,
-                                                                                   float]]:
-        """(type, footprint centre xy, yaw, bottom z) of every part, drawn from rng; an unlucky draw of
-        large types is drawn again (up to `tries` times) before the parts are said not to fit."""
-        cfg, cell = self.config, self.cell
-        smallest = min(part_type(n).footprint_radius + PART_GAP / 2 for n in cfg.part_types)
-        if not cfg.pile and cfg.parts * np.pi * smallest**2 > 4 * cell.pick_half.prod():
-            raise ConfigError(f"{cfg.parts} parts cannot fit in the {cfg.workcell} pick area "
-                              f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m) even if all were the "
-                              "smallest type; use fewer parts or a larger tray_size")
-        for attempt in range(tries):
-            try:
-                return self._draw_layout(rng)
-            except ConfigError:  # an unlucky draw: this one did not fit
-                if attempt == tries - 1:
-                    raise
-        raise AssertionError("unreachable")
-
-    def _draw_layout(self, rng: np.random.Generator) -> list[tuple[PartType, np.ndarray, float, float]]:
-        cfg, cell = self.config, self.cell
-        types = [part_type(cfg.part_types[i]) for i in rng.integers(0, len(cfg.part_types), size=cfg.parts)]
-        half = cell.pick_half * (0.7 if cfg.pile else 1.0)
-        placed: list[tuple[PartType, np.ndarray, float, float]] = []
-        for pt in types:
-            r = pt.footprint_radius
-            lo, hi = cell.pick_centre - half + r + 0.004, cell.pick_centre + half - r - 0.004
-            if np.any(lo > hi):
-                raise ConfigError(f"part type {pt.name} ({2 * r * 1000:.0f} mm across) does not fit the "
-                                  f"{cfg.workcell} pick area; use a larger tray_size")
-            lowest = None  # piled: the lowest spot seen, taken if none stays under the cell's pile height
-            for _ in range(PLACEMENT_TRIES):
-                xy = rng.uniform(lo, hi)
-                if not cell.holds(xy, r):
-                    continue
-                near = [(o, q, z) for o, q, _, z in placed if np.linalg.norm(xy - q) < r + o.footprint_radius]
-                if cfg.pile:
-                    bottom = max([z + o.height for o, _, z in near], default=cell.floor_z) + 0.002
-                    if bottom - cell.floor_z > cell.max_pile_height:
-                        lowest = (xy, bottom) if lowest is None or bottom < lowest[1] else lowest
-                        continue
-                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), bottom))
-                    break
-                if all(np.linalg.norm(xy - q) >= r + o.footprint_radius + PART_GAP for o, q, _, _ in placed):
-                    placed.append((pt, xy, float(rng.uniform(-np.pi, np.pi)), cell.floor_z))  # drop drawn in build
-                    break
-            else:
-                if lowest is not None:
-                    placed.append((pt, lowest[0], float(rng.uniform(-np.pi, np.pi)), lowest[1]))
-                    continue
-                raise ConfigError(f"{cfg.parts} parts do not fit in the {cfg.workcell} pick area "
-                                  f"({2 * cell.pick_half[0]:.2f} x {2 * cell.pick_half[1]:.2f} m); use fewer parts "
-                                  "or a larger tray_size")
-        return placed
-
     def build(self, seed: int, calibration_board: str | None = None) -> None:
         """Compile the scene of this seed (parts at their drop poses, not yet settled).
 
@@ -142,7 +87,7 @@ class Scene:
         self.sensor_rng = np.random.default_rng([seed, 11])
         look_rng = np.random.default_rng([seed, 13])  # randomization draws: the layout stays the seed's
         cfg = self.config
-        layout = self.sample_layout(rng)
+        layout = sample_layout(cfg, self.cell, rng)
         spec = robot.robot_spec(cfg.robot)
         draws = spec_build.add_environment(spec, cfg, look_rng)
         self.cell.build(spec)
