@@ -26,6 +26,7 @@ from experiments import results
 from experiments.limits import MAX_SOAK_TRIALS, MAX_WORKERS
 from experiments.report import markdown_table
 from experiments.trials import TrialSpec, run_trials
+from experiments.workers import IN_FLIGHT_PER_WORKER
 from sim import files
 from sim.config import SCENES, FaultConfig, scene_config
 from sim.errors import ConfigError, WorkerDied
@@ -77,9 +78,13 @@ def rss_mb(pid: int) -> float | None:
 class _Monitor(threading.Thread):
     """While one run goes: samples worker memory as rows arrive and kills a worker at the drawn row counts."""
 
-    def __init__(self, rows_path: Path, rng: np.random.Generator, kill_rate: float) -> None:
+    def __init__(self, rows_path: Path, rng: np.random.Generator, kill_rate: float, trials: int,
+                 workers: int) -> None:
+        """trials, workers: the run's; a worker is killed only while trials remain that were not yet handed
+        to the pool (near the end the pool shuts down, and a kill there would test the soak, not binpick)."""
         super().__init__(daemon=True)
         self.rows_path, self.rng, self.kill_rate = rows_path, rng, kill_rate
+        self.last_kill_row = trials - IN_FLIGHT_PER_WORKER * workers
         self.stop_event = threading.Event()
         self.memory: dict[int, dict] = {}  # pid -> first/last/max sample, rows seen
         self.kills: list[dict] = []
@@ -109,7 +114,7 @@ class _Monitor(threading.Thread):
                 m = self.memory.setdefault(pid, {"pid": pid, "first_mb": mb, "first_rows": rows, "max_mb": mb})
                 m.update(last_mb=mb, last_rows=rows, max_mb=max(m["max_mb"], mb))
             seen = rows
-            if rows >= self.next_kill:
+            if self.next_kill <= rows < self.last_kill_row:
                 pids = worker_pids(parent)
                 if pids:
                     pid = int(self.rng.choice(pids))
@@ -149,7 +154,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
             run_dir = out / "runs" / spec.scene
             while True:
                 rng = np.random.default_rng([seed, segment, 0x50A])  # kill draws: their own stream per segment
-                monitor = _Monitor(run_dir / "attempts.jsonl", rng, kill_rate)
+                monitor = _Monitor(run_dir / "attempts.jsonl", rng, kill_rate, n, workers)
                 t0 = time.time()
                 monitor.start()
                 error = None

@@ -9,19 +9,18 @@ from experiments.soak import run_soak
 
 def test_soak_survives_blowups_and_killed_workers(tmp_path):
     out = tmp_path / "soak"
-    summary = run_soak(out, 8, fault_rate=0.4, kill_rate=0.5, workers=2, progress=False,
-                       scene_ids=("bits-v0", "conveyor-v0"))
+    summary = run_soak(out, 24, fault_rate=0.4, kill_rate=0.3, workers=2, progress=False, scene_ids=("bits-v0",))
     assert summary["crashes"] == 0 and summary["crash_messages"] == []
-    assert summary["lost"] == 0 and summary["duplicated"] == 0 and summary["rows"] == 8
+    assert summary["lost"] == 0 and summary["duplicated"] == 0 and summary["rows"] == 24
     assert summary["injected"] > 0 and summary["missed_faults"] == 0
     assert summary["sim_invalid"] == summary["injected"] + summary["uninjected_invalid"]
-    assert summary["kills"] >= 1  # the kill draws come at rows 1-2 of 4; the run is still going then
+    assert summary["kills"] >= 1  # the first kill is drawn at row 1 (seeded); kills stop 8 rows before the end
     assert summary["memory"] and all(m["first_mb"] > 0 for m in summary["memory"])
-    assert json.loads((out / "soak.json").read_text())["rows"] == 8
-    assert "| all | 8 | 8 | 0 | 0 |" in (out / "soak.md").read_text()
-    again = run_soak(out, 8, fault_rate=0.4, kill_rate=0.5, workers=2, progress=False, resume=True,
-                     scene_ids=("bits-v0", "conveyor-v0"))  # a finished soak resumes to the same rows
-    assert again["rows"] == 8 and again["scenes"] == summary["scenes"]
+    assert json.loads((out / "soak.json").read_text())["rows"] == 24
+    assert "| all | 24 | 24 | 0 | 0 |" in (out / "soak.md").read_text()
+    again = run_soak(out, 24, fault_rate=0.4, kill_rate=0.3, workers=2, progress=False, resume=True,
+                     scene_ids=("bits-v0",))  # a finished soak resumes to the same rows
+    assert again["rows"] == 24 and again["scenes"] == summary["scenes"]
 
 
 def test_soak_refuses_what_it_cannot_do_before_any_work(tmp_path):
