@@ -13,6 +13,7 @@ from concurrent.futures.process import BrokenProcessPool
 from sim.errors import WorkerDied
 
 IN_FLIGHT_PER_WORKER = 4
+SHUTDOWN_WAIT_S = 30.0  # a worker still running this long after the pool's end is killed
 
 
 def run_parallel(task: Callable, items: Iterable, workers: int, initializer: Callable, initargs: tuple,
@@ -22,7 +23,6 @@ def run_parallel(task: Callable, items: Iterable, workers: int, initializer: Cal
     items = iter(items)
     executor = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=initializer,
                                    initargs=initargs)
-    finished_all = False
     try:
         pending = {executor.submit(task, item) for item in itertools.islice(items, IN_FLIGHT_PER_WORKER * workers)}
         while pending:
@@ -30,9 +30,20 @@ def run_parallel(task: Callable, items: Iterable, workers: int, initializer: Cal
             for future in finished:
                 yield future.result()
                 pending |= {executor.submit(task, item) for item in itertools.islice(items, 1)}
-        finished_all = True
     except BrokenProcessPool:
         raise WorkerDied(f"a worker process died before finishing its {what}; what finished is saved: rerun with "
                          "--resume") from None
     finally:
-        executor.shutdown(wait=finished_all, cancel_futures=not finished_all)  # on failure, do not wait on the rest
+        _shut_down(executor)
+
+
+def _shut_down(executor: ProcessPoolExecutor) -> None:
+    """End the pool without waiting on it: a worker killed while it held the pool's queue lock would leave
+    the others blocked for ever, so each gets SHUTDOWN_WAIT_S to exit and is then killed."""
+    processes = list((executor._processes or {}).values())  # the pool's own processes (no public handle)
+    executor.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.join(SHUTDOWN_WAIT_S)
+        if p.is_alive():
+            p.kill()
+            p.join()
