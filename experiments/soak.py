@@ -88,10 +88,11 @@ class _Monitor(threading.Thread):
         self.stop_event = threading.Event()
         self.memory: dict[int, dict] = {}  # pid -> first/last/max sample, rows seen
         self.kills: list[dict] = []
-        self.start_rows = self._rows()
+        self.start_rows = self.rows()
         self.next_kill = self._draw_kill(self.start_rows)
 
-    def _rows(self) -> int:
+    def rows(self) -> int:
+        """Rows in the run's attempts.jsonl now."""
         try:
             with open(self.rows_path, "rb") as f:
                 return f.read().count(b"\n")
@@ -104,7 +105,7 @@ class _Monitor(threading.Thread):
     def run(self) -> None:
         parent, seen = os.getpid(), self.start_rows
         while not self.stop_event.wait(MONITOR_PERIOD_S):
-            rows = self._rows()
+            rows = self.rows()
             if rows == seen:
                 continue
             for pid in worker_pids(parent):
@@ -160,9 +161,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
                 error = None
                 try:
                     run_trials(spec, n, run_dir, workers=workers, resume=True, progress=progress)
-                except WorkerDied as e:
-                    error = e
-                except Exception as e:  # a crash: recorded, and the soak goes on with the next scene
+                except Exception as e:  # an injected kill (WorkerDied), else a crash: recorded, on to the next scene
                     error = e
                 finally:
                     monitor.stop()
@@ -170,10 +169,10 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
                 crash = None if error is None or (isinstance(error, WorkerDied) and killed) else \
                     f"{type(error).__name__}: {error}"
                 files.append_row(events, {"kind": "segment", "segment": segment, "scene": spec.scene,
-                                            "commit": _commit(), "wall_s": time.time() - t0,
-                                            "rows_before": monitor.start_rows, "rows_after": monitor._rows(),
-                                            "kills": monitor.kills, "crash": crash,
-                                            "memory": sorted(monitor.memory.values(), key=lambda m: m["pid"])})
+                                          "commit": _commit(), "wall_s": time.time() - t0,
+                                          "rows_before": monitor.start_rows, "rows_after": monitor.rows(),
+                                          "kills": monitor.kills, "crash": crash,
+                                          "memory": sorted(monitor.memory.values(), key=lambda m: m["pid"])})
                 segment += 1
                 if error is None or crash is not None:
                     break
