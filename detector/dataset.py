@@ -18,7 +18,6 @@ than 35% of their silhouette visible are not labeled.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -159,13 +158,10 @@ FRAME_KEYS = ("id", "sequence", "width", "height", "K", "T_world_camera", "time"
 
 def read_record(root: Path, fid: str) -> dict:
     path = root / "frames" / f"{fid}.json"
-    try:
-        rec = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"frame {fid} is listed but {path} is missing") from None
-    except json.JSONDecodeError as e:
-        raise DatasetError(f"{path} is corrupt: {e.msg}") from None
-    missing = [k for k in FRAME_KEYS if k not in rec] if isinstance(rec, dict) else list(FRAME_KEYS)
+    if not path.is_file():
+        raise DatasetError(f"frame {fid} is listed but {path} is missing")
+    rec = read_json(path, "a frame record", hint="; rerun datagen with --resume")
+    missing = [k for k in FRAME_KEYS if k not in rec]
     if missing:
         raise DatasetError(f"{path} is not a frame record (no {', '.join(missing)}); rerun datagen with --resume")
     return rec

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,7 +13,7 @@ from detector.proposer import describe, make_proposer, propose
 from experiments import pictures
 from experiments.overlap import warn_overlap
 from sim.cells.base import TOP_CAMERA
-from sim.files import write_json_atomic, write_text_atomic
+from sim.files import read_json, write_json_atomic, write_text_atomic
 from sim.observation import Truth, observation_of
 
 EXAMPLES = 4  # frames drawn with their proposals in examples.png
@@ -39,14 +38,8 @@ def _ground_truth(root: Path, split: str, ids: list[str]) -> tuple[dict, dict, d
     """The split's COCO file (checked against splits.json), its image id of every frame, and the grasp
     rectangles of every image."""
     coco_path = root / "coco" / f"{split}.json"
-    if not coco_path.is_file():
-        raise dataset.DatasetError(f"{coco_path} is missing; rerun datagen with --resume")
-    try:
-        gt = json.loads(coco_path.read_text())
-    except json.JSONDecodeError as e:
-        raise dataset.DatasetError(f"{coco_path} is corrupt ({e.msg}); rerun datagen with --resume") from None
-    if not isinstance(gt, dict) or not all(isinstance(gt.get(k), list) for k in ("images", "annotations",
-                                                                                 "categories")):
+    gt = read_json(coco_path, "a COCO file", hint="; rerun datagen with --resume")
+    if not all(isinstance(gt.get(k), list) for k in ("images", "annotations", "categories")):
         raise dataset.DatasetError(f"{coco_path} is not a COCO file (it needs images, annotations and categories); "
                                    "rerun datagen with --resume")
     image_of = {im["frame"]: im["id"] for im in gt["images"]}

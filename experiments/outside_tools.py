@@ -16,6 +16,8 @@ import json
 import sys
 from pathlib import Path
 
+from sim.files import read_json
+
 
 def check_pycocotools(root: Path) -> dict:
     from pycocotools import mask as mask_utils
@@ -42,7 +44,7 @@ def check_ultralytics(root: Path) -> dict:
     for split in ("train", "val", "test"):
         if info.get(split):
             ds = YOLODataset(img_path=info[split], data=info, task="detect", imgsz=640, augment=False)
-            coco = json.loads((root / "coco" / f"{split}.json").read_text())
+            coco = read_json(root / "coco" / f"{split}.json", "a COCO file")
             out[split] = {"images": len(ds.labels), "boxes": int(sum(len(lb["cls"]) for lb in ds.labels)),
                           "coco_annotations": len(coco["annotations"])}
     return out

@@ -14,7 +14,7 @@ from pathlib import Path
 from experiments.limits import MAX_SEED
 from sim.config import without_fault_events
 from sim.errors import RunFolderError
-from sim.files import read_rows, write_bytes_atomic, write_json_atomic
+from sim.files import read_json, read_rows, write_bytes_atomic, write_json_atomic
 
 
 def check_seed(seed: int, what: str = "--seed") -> None:
@@ -110,10 +110,7 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
     current = json.loads(json.dumps(config))  # as it reads back from config.json
     path = out / "config.json"
     if path.exists():
-        try:
-            old = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise RunFolderError(f"{path} is corrupt: {e.msg} at line {e.lineno}") from None
+        old = read_json(path, f"a {what}'s config", hint="; move it away or use a new --out folder")
         if without_fault_events(old) != current:
             changed = sorted(k for k in current if old.get(k) != current[k])
             raise RunFolderError(f"{out} holds a {what} made with another config (differs in: {', '.join(changed)}); "

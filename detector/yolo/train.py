@@ -5,7 +5,6 @@ CSV log and PNG plots.  Seeded: the same config trains the same weights."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ from detector.yolo.loss import DetectionLoss
 from detector.yolo.model import Detector
 from detector.yolo.yolox import YOLOXLoss
 from sim.errors import ConfigError
-from sim.files import write_json_atomic
+from sim.files import read_json, write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,7 +87,7 @@ def validate(model: Detector, roots: list[Path], split: str, limit: int) -> dict
     images, annotations, dets = [], [], []
     for root in roots:
         ids = set(dataset.split_ids(root, split)[:limit])
-        gt = json.loads((root / "coco" / f"{split}.json").read_text())
+        gt = read_json(root / "coco" / f"{split}.json", "a COCO file", hint="; rerun datagen with --resume")
         chosen = [im for im in gt["images"] if im["frame"] in ids]
         renumber = {im["id"]: len(images) + k + 1 for k, im in enumerate(chosen)}  # unique over the datasets
         for im in chosen:
