@@ -98,7 +98,7 @@ def read_image(root: Path, kind: str, fid: str, flags: int = cv2.IMREAD_UNCHANGE
     img = cv2.imdecode(data, flags) if data.size else None
     if img is None:
         raise DatasetError(f"frame {fid}: {kind}/{fid}.png is missing or unreadable ({path}); rerun datagen with "
-                           "--resume after deleting frames/{fid}.json".replace("{fid}", fid))
+                           f"--resume after deleting frames/{fid}.json")
     return img
 
 

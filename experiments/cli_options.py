@@ -90,12 +90,17 @@ def scene_config_of(args):
     return apply_overrides(scene_config(args.scene), pairs(args.sets, "--set"))
 
 
+def _number(text: str) -> int | float:
+    """An int where the text is one, else a float (ValueError where it is neither)."""
+    return int(text) if text.lstrip("-").isdigit() else float(text)
+
+
 def proposer_args(args) -> dict:
     """--proposer-set name=value pairs, numbers converted."""
     out = {}
     for k, v in pairs(args.proposer_sets, "--proposer-set").items():
         try:
-            out[k] = int(v) if v.lstrip("-").isdigit() else float(v)
+            out[k] = _number(v)
         except ValueError:
             out[k] = v
     return out
@@ -105,6 +110,6 @@ def bool_or_number(name: str, value: str, flag: str) -> bool | int | float:
     if value.lower() in ("true", "false"):
         return value.lower() == "true"
     try:
-        return int(value) if value.lstrip("-").isdigit() else float(value)
+        return _number(value)
     except ValueError:
         raise ConfigError(f"{flag} {name} expects true, false or a number, got {value!r}") from None

@@ -108,7 +108,8 @@ class _Monitor(threading.Thread):
             rows = self.rows()
             if rows == seen:
                 continue
-            for pid in worker_pids(parent):
+            pids = worker_pids(parent)
+            for pid in pids:
                 mb = rss_mb(pid)
                 if mb is None:
                     continue
@@ -116,7 +117,6 @@ class _Monitor(threading.Thread):
                 m.update(last_mb=mb, last_rows=rows, max_mb=max(m["max_mb"], mb))
             seen = rows
             if self.next_kill <= rows < self.last_kill_row:
-                pids = worker_pids(parent)
                 if pids:
                     pid = int(self.rng.choice(pids))
                     os.kill(pid, signal.SIGKILL)

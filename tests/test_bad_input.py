@@ -54,7 +54,7 @@ OPTION_CASES = {f"{command} {option}={value!r}": ([command, *PLACEHOLDERS.get(co
 def _scene_fields(cls, prefix="") -> list[tuple[str, type]]:
     out = []
     for f in dataclasses.fields(cls):
-        default = getattr(cls(), f.name) if cls is not SceneConfig else getattr(SceneConfig(), f.name)
+        default = getattr(cls(), f.name)
         if dataclasses.is_dataclass(default):
             out += _scene_fields(type(default), f"{prefix}{f.name}.")
         elif isinstance(default, (int, float)) and not isinstance(default, bool):
