@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.executor import GraspExecutor
-from controllers.judge import Outcome, Phase, TrialRow, intended_part, judge_skip, refine_failure
-from detector.candidates import GraspCandidate
-from detector.lifting import lift
-from detector.proposer import propose
-from sim.catalog import CLASS_NAMES
-from sim.errors import NoDepthError
-from sim.observation import Observation, Truth, capture
+from binpick.controllers.executor import GraspExecutor
+from binpick.controllers.judge import Outcome, Phase, TrialRow, intended_part, judge_skip, refine_failure
+from binpick.detector.candidates import GraspCandidate
+from binpick.detector.lifting import lift
+from binpick.detector.proposer import propose
+from binpick.sim.catalog import CLASS_NAMES
+from binpick.sim.errors import NoDepthError
+from binpick.sim.observation import Observation, Truth, capture
 
 
 @dataclass(frozen=True)

@@ -18,13 +18,13 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from controllers.ik import ArmIK
-from sim.calibration_board import GRIPPER_OFFSET, MIN_VIEWS, corner_points, pattern_size
-from sim.camera import camera_pose_from_mujoco, project
-from sim.errors import ConfigError
-from sim.poses import rotation_angle, tool_down_pose
-from sim.scene import Scene
-from sim.spec_build import WRIST_CAMERA
+from binpick.controllers.ik import ArmIK
+from binpick.sim.calibration_board import GRIPPER_OFFSET, MIN_VIEWS, corner_points, pattern_size
+from binpick.sim.camera import camera_pose_from_mujoco, project
+from binpick.sim.errors import ConfigError
+from binpick.sim.poses import rotation_angle, tool_down_pose
+from binpick.sim.scene import Scene
+from binpick.sim.spec_build import WRIST_CAMERA
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.judge import RISE_M, Failure, Outcome
-from sim import robot
-from sim.scene import Scene
+from binpick.controllers.judge import RISE_M, Failure, Outcome
+from binpick.sim import robot
+from binpick.sim.scene import Scene
 
 WORKSPACE_RADIUS_M = (0.2, 0.85)  # reachable distance of a grasp from the arm's base axis, both arms
 WORKSPACE_Z_M = (-0.01, 0.6)  # reachable grasp heights, world m

@@ -19,17 +19,17 @@ from dataclasses import dataclass
 
 import mujoco
 
-from controllers.checks import ContactMap
-from controllers.ik import ArmIK
-from controllers.judge import RISE_M, Attempt, Failure, Outcome, Phase
-from controllers.motion import Motion
-from controllers.tools.fingers import FingerAttempt, Fingers
-from controllers.tools.suction import Suction, SuctionAttempt
-from detector.candidates import GraspPose
-from sim import robot
-from sim.errors import ConfigError, SimulationInvalid
-from sim.physics import check_simulation, step_physics
-from sim.scene import Scene
+from binpick.controllers.checks import ContactMap
+from binpick.controllers.ik import ArmIK
+from binpick.controllers.judge import RISE_M, Attempt, Failure, Outcome, Phase
+from binpick.controllers.motion import Motion
+from binpick.controllers.tools.fingers import FingerAttempt, Fingers
+from binpick.controllers.tools.suction import Suction, SuctionAttempt
+from binpick.detector.candidates import GraspPose
+from binpick.sim import robot
+from binpick.sim.errors import ConfigError, SimulationInvalid
+from binpick.sim.physics import check_simulation, step_physics
+from binpick.sim.scene import Scene
 
 PHASES = (Phase.PREGRASP, Phase.APPROACH, Phase.CLOSE, Phase.LIFT, Phase.HOLD, Phase.TRANSPORT, Phase.PLACE,
           Phase.RETREAT)

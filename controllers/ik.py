@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import mink
 import numpy as np
 
-from sim.errors import ConfigError
-from sim.robot import ARM_JOINTS, TCP_SITE, robot_model
+from binpick.sim.errors import ConfigError
+from binpick.sim.robot import ARM_JOINTS, TCP_SITE, robot_model
 
 
 @dataclass(frozen=True, kw_only=True)

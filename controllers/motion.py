@@ -9,11 +9,11 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from controllers.ik import ArmIK
-from controllers.judge import Failure, Outcome, Phase
-from sim import robot
-from sim.poses import rotation_angle
-from sim.scene import Scene
+from binpick.controllers.ik import ArmIK
+from binpick.controllers.judge import Failure, Outcome, Phase
+from binpick.sim import robot
+from binpick.sim.poses import rotation_angle
+from binpick.sim.scene import Scene
 
 MIN_JERK_PEAK = 1.875  # peak / mean speed of a minimum-jerk profile (15/8): a move's duration from its peak speed
 JOINT_PEAK_SPEED_RAD_S = 1.5  # the fastest joint's peak speed in a planned move, rad/s

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.ik import ArmIK
-from sim import robot
-from sim.cells import make_workcell
-from sim.config import SceneConfig
-from sim.errors import ConfigError
-from sim.poses import tool_down_pose
-from sim.scene import Scene, start_tcp
+from binpick.controllers.ik import ArmIK
+from binpick.sim import robot
+from binpick.sim.cells import make_workcell
+from binpick.sim.config import SceneConfig
+from binpick.sim.errors import ConfigError
+from binpick.sim.poses import tool_down_pose
+from binpick.sim.scene import Scene, start_tcp
 
 _SOLVED: dict[tuple, np.ndarray | None] = {}  # (robot, position rounded to 1 um) -> joint angles, None: no solution
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 TOOLS = ("fingers", "suction")
 DETECTION_FLOOR = 0.001  # detections for mAP: every box scored above this ...
@@ -57,8 +57,10 @@ class GraspCandidate:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.u) and np.isfinite(self.v) and np.isfinite(self.angle)):
             raise ConfigError(f"grasp candidate has a non-finite centre or angle: {self.u}, {self.v}, {self.angle}")
-        if self.width_px <= 0:
+        if not self.width_px > 0:
             raise ConfigError(f"grasp candidate width_px must be > 0, got {self.width_px}")
+        if not np.isfinite(self.score):
+            raise ConfigError(f"grasp candidate score must be finite, got {self.score}")
 
 
 @dataclass(frozen=True, kw_only=True)

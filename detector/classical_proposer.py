@@ -14,15 +14,15 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from detector.candidates import GraspCandidate
-from detector.classical.angle import pca_angle
-from detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
-from detector.footprint import column_tops
-from sim.camera import backproject, horizontal_axis
-from sim.catalog import CLASS_NAMES
-from sim.errors import ConfigError
-from sim.observation import Observation
-from sim.robot import JAW_MARGIN_M
+from binpick.detector.candidates import GraspCandidate
+from binpick.detector.classical.angle import pca_angle
+from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
+from binpick.detector.footprint import column_tops
+from binpick.sim.camera import backproject, horizontal_axis
+from binpick.sim.catalog import CLASS_NAMES
+from binpick.sim.errors import ConfigError
+from binpick.sim.observation import Observation
+from binpick.sim.robot import JAW_MARGIN_M
 
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
 FINGER_M = (0.013, 0.017)

@@ -24,12 +24,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from sim.camera import Frame
-from sim.catalog import CLASS_NAMES
-from sim.errors import DatasetError
-from sim.files import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
-from sim.labels import PartLabel
-from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
+from binpick.sim.camera import Frame
+from binpick.sim.catalog import CLASS_NAMES
+from binpick.sim.errors import DatasetError
+from binpick.sim.files import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
+from binpick.sim.labels import PartLabel
+from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 SPLITS = ("train", "val", "test")
 MIN_LABELED_VISIBILITY = 0.35

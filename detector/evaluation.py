@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from shapely.geometry import Polygon
 
-from detector.candidates import MAX_DETECTIONS
-from sim.errors import ConfigError
-from sim.labels import SMALL_AREA_RATIO
+from binpick.detector.candidates import MAX_DETECTIONS
+from binpick.sim.errors import ConfigError
+from binpick.sim.labels import SMALL_AREA_RATIO
 
 SIZE_BINS_PX = (8, 16, 32, 64)
 CORNELL_ANGLE_DEG = 30.0

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.camera import backproject, project
-from sim.observation import Observation
+from binpick.sim.camera import backproject, project
+from binpick.sim.observation import Observation
 
 COLUMN_HEIGHT = 0.06  # m: the camera may see a column's contents up to this far above its foot
 TOP_QUANTILE = 97.5  # percent: a column's top is this quantile of its heights, robust to depth noise (the

@@ -13,14 +13,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from detector.candidates import GraspCandidate, GraspPose
-from detector.classical.suction import suction_pose
-from detector.footprint import column_tops
-from sim.camera import backproject, horizontal_axis
-from sim.errors import ConfigError, NoDepthError
-from sim.observation import Observation
-from sim.poses import tool_down_pose
-from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
+from binpick.detector.candidates import GraspCandidate, GraspPose
+from binpick.detector.classical.suction import suction_pose
+from binpick.detector.footprint import column_tops
+from binpick.sim.camera import backproject, horizontal_axis
+from binpick.sim.errors import ConfigError, NoDepthError
+from binpick.sim.observation import Observation
+from binpick.sim.poses import tool_down_pose
+from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,13 +17,13 @@ import dataclasses
 
 import numpy as np
 
-from detector.candidates import GraspCandidate
-from detector.footprint import column_tops
-from sim.camera import horizontal_axis
-from sim.errors import ConfigError
-from sim.labels import PartLabel
-from sim.observation import Observation, Truth
-from sim.robot import JAW_MARGIN_M, PAD_SIZE_M
+from binpick.detector.candidates import GraspCandidate
+from binpick.detector.footprint import column_tops
+from binpick.sim.camera import horizontal_axis
+from binpick.sim.errors import ConfigError
+from binpick.sim.labels import PartLabel
+from binpick.sim.observation import Observation, Truth
+from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 FREE_JAW_ANGLES = np.linspace(0.0, np.pi, 12, endpoint=False)
 MIN_VISIBILITY = 0.3

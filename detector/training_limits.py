@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 TRAINING_LIMITS = {"epochs": (1, 10_000), "batch": (1, 1024), "crop": (64, 2048), "iters": (1, 1_000_000),
                    "val_frames": (1, 1_000_000), "folds": (0, 20), "pairs": (0, 512)}

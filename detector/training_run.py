@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sim.errors import WeightsError
-from sim.files import write_bytes_atomic, write_text_atomic
+from binpick.sim.errors import WeightsError
+from binpick.sim.files import write_bytes_atomic, write_text_atomic
 
 
 def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn.Module, optimizer,
@@ -61,7 +61,7 @@ def write_training_log(out: Path, history: list[dict], losses: tuple[str, ...], 
     w.writeheader()
     w.writerows(history)
     write_text_atomic(out / "log.csv", text.getvalue())
-    from detector.plots import plt
+    from binpick.detector.plots import plt
 
     epochs = [h["epoch"] for h in history]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)

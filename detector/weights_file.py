@@ -13,17 +13,17 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from sim.errors import WeightsError
+from binpick.sim.errors import WeightsError
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 YOLO, MSGD = "binpick-yolo-1", "binpick-msgd-1"
 
 
 def _builders() -> dict:
-    from detector.msgd.config import MSGDConfig
-    from detector.msgd.model import MSGD as MSGDNet
-    from detector.yolo.config import ModelConfig
-    from detector.yolo.model import Detector
+    from binpick.detector.msgd.config import MSGDConfig
+    from binpick.detector.msgd.model import MSGD as MSGDNet
+    from binpick.detector.yolo.config import ModelConfig
+    from binpick.detector.yolo.model import Detector
 
     return {YOLO: lambda c: Detector(ModelConfig.from_dict(c)), MSGD: lambda c: MSGDNet(MSGDConfig.from_dict(c))}
 

@@ -15,14 +15,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from controllers.ik import ArmIK
-from controllers.start_pose import make_scene
-from experiments.trials import TrialRunner, TrialSpec, run_trials
-from sim.config import SCENES, scene_config
-from sim.files import write_json_atomic, write_text_atomic
-from sim.poses import tool_down_pose
-from sim.robot import HOME_QPOS
-from sim.scene import TOP_CAMERA, Scene
+from binpick.controllers.ik import ArmIK
+from binpick.controllers.start_pose import make_scene
+from binpick.experiments.trials import TrialRunner, TrialSpec, run_trials
+from binpick.sim.config import SCENES, scene_config
+from binpick.sim.files import write_json_atomic, write_text_atomic
+from binpick.sim.poses import tool_down_pose
+from binpick.sim.robot import HOME_QPOS
+from binpick.sim.scene import TOP_CAMERA, Scene
 
 
 def _timeit(fn, n: int) -> float:

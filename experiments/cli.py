@@ -14,7 +14,7 @@ import os
 import signal
 import sys
 
-from sim.errors import BinpickError, ConfigError, FileFormatError, RunFolderError
+from binpick.sim.errors import BinpickError, ConfigError, FileFormatError, RunFolderError
 
 BAD_INPUT = (ConfigError, FileFormatError, RunFolderError)  # exit 2; the rest of the tree: exit 1
 
@@ -25,7 +25,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from experiments.commands import COMMANDS
+    from binpick.experiments.commands import COMMANDS
 
     p = _Parser(prog="binpick", description="Closed-loop simulated bin-picking benchmark.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -36,13 +36,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    if os.getcwd() not in sys.path:  # --proposer MODULE:FACTORY finds modules of the working folder (workers too)
+        sys.path.append(os.getcwd())
     if hasattr(signal, "SIGPIPE"):  # `binpick ... | head` ends quietly
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # a usage error (its one line is printed) or --help: the exit code, returned
         return e.code if isinstance(e.code, int) else 2
-    from experiments.commands import COMMANDS
+    from binpick.experiments.commands import COMMANDS
 
     run = next(c.run for c in COMMANDS if c.NAME == args.command)
     try:

@@ -7,7 +7,7 @@ import argparse
 import os
 from pathlib import Path
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 
 class Number:
@@ -30,7 +30,7 @@ class Number:
 
 def add_scene(p: argparse.ArgumentParser, with_set: bool = True) -> None:
     """--scene ID and --set NAME=VALUE (repeatable)."""
-    from sim.config import SCENES
+    from binpick.sim.config import SCENES
 
     p.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
     if with_set:
@@ -39,14 +39,14 @@ def add_scene(p: argparse.ArgumentParser, with_set: bool = True) -> None:
 
 
 def add_seed(p: argparse.ArgumentParser, help: str, default: int = 0) -> None:
-    from experiments.limits import MAX_SEED
+    from binpick.experiments.limits import MAX_SEED
 
     p.add_argument("--seed", type=Number(0, MAX_SEED), default=default, help=help)
 
 
 def add_workers(p: argparse.ArgumentParser, low: int = 1, default: int = 1) -> None:
     """--workers: at most 4 per CPU core and MAX_WORKERS."""
-    from experiments.limits import MAX_WORKERS
+    from binpick.experiments.limits import MAX_WORKERS
 
     p.add_argument("--workers", type=Number(low, min(MAX_WORKERS, 4 * (os.cpu_count() or 1))), default=default,
                    help="parallel worker processes")
@@ -54,9 +54,10 @@ def add_workers(p: argparse.ArgumentParser, low: int = 1, default: int = 1) -> N
 
 def add_proposer(p: argparse.ArgumentParser) -> None:
     """--proposer NAME and --proposer-set NAME=VALUE (repeatable)."""
-    from detector.proposer import PROPOSERS
+    from binpick.detector.proposer import PROPOSERS
 
-    p.add_argument("--proposer", default="oracle", help=f"grasp proposer ({', '.join(PROPOSERS)})")
+    p.add_argument("--proposer", default="oracle", help=f"grasp proposer: {', '.join(PROPOSERS)}, a name an "
+                   "installed plugin registers (binpick proposers lists them) or MODULE:FACTORY")
     p.add_argument("--proposer-set", dest="proposer_sets", action="append", default=[], metavar="NAME=VALUE",
                    help="proposer option, e.g. noise_px=2 for the oracle (repeatable)")
 
@@ -84,8 +85,8 @@ def pairs(items: list[str], what: str) -> dict[str, str]:
 
 def scene_config_of(args):
     """The SceneConfig of --scene with the --set overrides applied."""
-    from sim.config import scene_config
-    from sim.overrides import apply_overrides
+    from binpick.sim.config import scene_config
+    from binpick.sim.overrides import apply_overrides
 
     return apply_overrides(scene_config(args.scene), pairs(args.sets, "--set"))
 

@@ -20,16 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.start_pose import make_scene
-from detector import dataset
-from experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
-from experiments.results import check_count, check_seed, claimed, run_lock
-from experiments.workers import run_parallel
-from sim.config import SceneConfig, scene_key
-from sim.errors import ConfigError, SimulationInvalid
-from sim.files import write_fault, write_json_atomic
-from sim.labels import ground_truth
-from sim.physics import step_physics
+from binpick.controllers.start_pose import make_scene
+from binpick.detector import dataset
+from binpick.experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
+from binpick.experiments.results import check_count, check_seed, claimed, run_lock
+from binpick.experiments.workers import run_parallel
+from binpick.sim.config import SceneConfig, scene_key
+from binpick.sim.errors import ConfigError, SimulationInvalid
+from binpick.sim.files import write_fault, write_json_atomic
+from binpick.sim.labels import ground_truth
+from binpick.sim.physics import step_physics
 
 FRAME_DT = 1.0 / 30.0
 SPLIT_MODES = ("sequence", "object")

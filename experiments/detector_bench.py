@@ -10,12 +10,12 @@ from pathlib import Path
 
 import torch
 
-from detector.msgd.config import MSGDConfig
-from detector.msgd.model import MSGD
-from detector.yolo.config import ModelConfig, SOEConfig
-from detector.yolo.model import Detector
-from detector.yolo.profile import profile
-from sim.files import write_json_atomic, write_text_atomic
+from binpick.detector.msgd.config import MSGDConfig
+from binpick.detector.msgd.model import MSGD
+from binpick.detector.yolo.config import ModelConfig, SOEConfig
+from binpick.detector.yolo.model import Detector
+from binpick.detector.yolo.profile import profile
+from binpick.sim.files import write_json_atomic, write_text_atomic
 
 NUM_CLASSES = 9  # the S0 small-part classes
 

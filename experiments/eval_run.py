@@ -8,13 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from detector import dataset, evaluation, plots
-from detector.proposer import describe, make_proposer, propose
-from experiments import pictures
-from experiments.overlap import warn_overlap
-from sim.cells.base import TOP_CAMERA
-from sim.files import read_json, write_json_atomic, write_text_atomic
-from sim.observation import Truth, observation_of
+from binpick.detector import dataset, evaluation, plots
+from binpick.detector.proposer import describe, make_proposer, propose
+from binpick.experiments import pictures
+from binpick.experiments.overlap import warn_overlap
+from binpick.sim.cells.base import TOP_CAMERA
+from binpick.sim.files import read_json, write_json_atomic, write_text_atomic
+from binpick.sim.observation import Truth, observation_of
 
 EXAMPLES = 4  # frames drawn with their proposals in examples.png
 
@@ -97,7 +97,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     )
     net = getattr(proposer, "net", None)
     if net is not None:  # a learned proposer: its network's size and batch-1 CPU latency
-        from detector.yolo.profile import profile
+        from binpick.detector.yolo.profile import profile
 
         H, W = dataset.load_frame(root, ids[0]).shape
         metrics["network"] = profile(net, H, W, backend=getattr(proposer, "backend", "torch"))

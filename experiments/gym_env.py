@@ -28,16 +28,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from controllers.attempt import act, perceive
-from controllers.executor import GraspExecutor
-from controllers.ik import ArmIK
-from controllers.judge import Outcome, TrialRow
-from controllers.start_pose import make_scene
-from detector.candidates import GraspCandidate
-from sim.catalog import CLASS_NAMES
-from sim.config import SceneConfig, scene_config
-from sim.errors import ConfigError
-from sim.observation import capture
+from binpick.controllers.attempt import act, perceive
+from binpick.controllers.executor import GraspExecutor
+from binpick.controllers.ik import ArmIK
+from binpick.controllers.judge import Outcome, TrialRow
+from binpick.controllers.start_pose import make_scene
+from binpick.detector.candidates import GraspCandidate
+from binpick.sim.catalog import CLASS_NAMES
+from binpick.sim.config import SceneConfig, scene_config
+from binpick.sim.errors import ConfigError
+from binpick.sim.observation import capture
 
 
 class _ActionProposer:

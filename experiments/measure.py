@@ -10,14 +10,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from controllers.start_pose import make_scene
-from detector.classical.angle import canny_angle, foreground_mask, pca_angle
-from detector.classical.box_segment import box_mask, mask_iou
-from detector.classical.depth_repair import repair_depth
-from detector.evaluation import angle_difference
-from sim.config import SceneConfig
-from sim.errors import ConfigError
-from sim.labels import ground_truth
+from binpick.controllers.start_pose import make_scene
+from binpick.detector.classical.angle import canny_angle, foreground_mask, pca_angle
+from binpick.detector.classical.box_segment import box_mask, mask_iou
+from binpick.detector.classical.depth_repair import repair_depth
+from binpick.detector.evaluation import angle_difference
+from binpick.sim.config import SceneConfig
+from binpick.sim.errors import ConfigError
+from binpick.sim.labels import ground_truth
 
 ANGLES_DEG = (45, 90, 135, 180)
 
@@ -118,11 +118,11 @@ def measure_anchor_matching(data, frames: int = 10, seed: int = 0) -> dict:
 
     import torch
 
-    from detector import dataset
-    from detector.msgd.anchors import matching_table
-    from detector.msgd.config import MSGDConfig
-    from detector.msgd.data import frame_rects
-    from detector.msgd.model import MSGD
+    from binpick.detector import dataset
+    from binpick.detector.msgd.anchors import matching_table
+    from binpick.detector.msgd.config import MSGDConfig
+    from binpick.detector.msgd.data import frame_rects
+    from binpick.detector.msgd.model import MSGD
 
     if data is None:
         raise ConfigError("measure anchors needs --data DIR (a `binpick datagen` dataset)")

@@ -1,6 +1,6 @@
 """Check a binpick dataset with outside tools, as their users would load it.
 
-    python -m experiments.outside_tools DATASET
+    python -m binpick.experiments.outside_tools DATASET
 
 pycocotools loads every coco/SPLIT.json and decodes its masks; Ultralytics' own dataset
 check (`check_det_dataset`) reads yolo/data.yaml.  Neither is a dependency of binpick:
@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from sim.files import read_json
+from binpick.sim.files import read_json
 
 
 def check_pycocotools(root: Path) -> dict:
@@ -52,7 +52,7 @@ def check_ultralytics(root: Path) -> dict:
 
 def main(argv: list[str]) -> int:
     if len(argv) != 1:
-        print("usage: python -m experiments.outside_tools DATASET", file=sys.stderr)
+        print("usage: python -m binpick.experiments.outside_tools DATASET", file=sys.stderr)
         return 2
     root = Path(argv[0])
     report = {}

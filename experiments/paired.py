@@ -8,8 +8,8 @@ import math
 
 from scipy.stats import binomtest
 
-from experiments.metrics import wilson_interval
-from sim.errors import ConfigError
+from binpick.experiments.metrics import wilson_interval
+from binpick.sim.errors import ConfigError
 
 
 def paired_comparison(rows_a: list[dict], rows_b: list[dict]) -> dict:

@@ -8,9 +8,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from controllers.start_pose import make_scene
-from sim.camera import Frame
-from sim.labels import PartLabel
+from binpick.controllers.start_pose import make_scene
+from binpick.sim.camera import Frame
+from binpick.sim.labels import PartLabel
 
 DEPTH_SPAN_M = 0.03  # depth pictures span this much above the dominant surface (nearer saturates)
 
@@ -66,7 +66,7 @@ def proposals_image(frame: Frame, candidates, top: int = 5) -> np.ndarray:
     """RGB with the ground-truth boxes (thin green), the first `top` candidates' boxes (blue, with
     class and score), masks (tinted) and grasp rectangles (magenta), and the best candidate's jaw
     (red line: centre and opening)."""
-    from sim.classes import CLASS_NAMES
+    from binpick.sim.classes import CLASS_NAMES
 
     img = np.ascontiguousarray(frame.rgb.copy())
     for lab in frame.labels or ():
@@ -107,8 +107,8 @@ def contact_sheet(images: list[np.ndarray], titles: list[str], cols: int = 2) ->
 
 def observe_labelled(scene) -> tuple[Frame, np.ndarray]:
     """The scene camera's frame and its RGB with labels and the oracle's chosen grasp drawn."""
-    from detector.oracle import OracleProposer
-    from sim.observation import capture
+    from binpick.detector.oracle import OracleProposer
+    from binpick.sim.observation import capture
 
     obs, truth, frame = capture(scene)
     best = next(iter(OracleProposer().propose(obs, truth)), None)
@@ -118,8 +118,8 @@ def observe_labelled(scene) -> tuple[Frame, np.ndarray]:
 
 def scene_gallery(scene_ids: list[str], seed: int) -> np.ndarray:
     """One row per scene: the scene camera's RGB (labelled, with the oracle's grasp), its depth, the view."""
-    from sim.config import scene_config
-    from sim.spec_build import VIEW_CAMERA
+    from binpick.sim.config import scene_config
+    from binpick.sim.spec_build import VIEW_CAMERA
 
     images, titles = [], []
     for scene_id in scene_ids:

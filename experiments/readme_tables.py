@@ -24,12 +24,12 @@ import csv
 import itertools
 from pathlib import Path
 
-from experiments.metrics import wilson_interval
-from experiments.paired import paired_comparison
-from experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
-from experiments.results import run_rows
-from sim.errors import ConfigError
-from sim.files import read_json
+from binpick.experiments.metrics import wilson_interval
+from binpick.experiments.paired import paired_comparison
+from binpick.experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
+from binpick.experiments.results import run_rows
+from binpick.sim.errors import ConfigError
+from binpick.sim.files import read_json
 
 TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold")
 

@@ -14,13 +14,13 @@ import csv
 import io
 from pathlib import Path
 
-from controllers.judge import Outcome
-from detector.plots import plt
-from experiments.metrics import summarize
-from experiments.results import run_rows
-from sim.config import SCENES
-from sim.errors import ConfigError
-from sim.files import read_json, write_text_atomic
+from binpick.controllers.judge import Outcome
+from binpick.detector.plots import plt
+from binpick.experiments.metrics import summarize
+from binpick.experiments.results import run_rows
+from binpick.sim.config import SCENES
+from binpick.sim.errors import ConfigError
+from binpick.sim.files import read_json, write_text_atomic
 
 REASONS = tuple(o.value for o in Outcome if not o.is_success)
 
@@ -75,7 +75,7 @@ def _load(dirs: list[Path]) -> tuple[list[dict], list[dict], list[dict]]:
         elif (d / "fold.json").is_file():
             fold = read_json(d / "fold.json", "a cross-validation fold")
             train = read_json(d / "train_config.json", "a training config")
-            from detector.msgd.config import MSGDConfig
+            from binpick.detector.msgd.config import MSGDConfig
 
             folds.append(fold | {"dir": str(d), "label": MSGDConfig(**train["msgd"]).label,
                                  "data": ", ".join(Path(p).name for p in train["data"]),
@@ -207,7 +207,7 @@ def sorting_rows(trials: list[dict]) -> tuple[list[str], list[list]]:
     """S3 Table 4 on bits-v0: detection (the class of the bit), skipping (of the six skip types: a success only
     where the proposer saw the bit and called it a skip type) and placement (of the six pick types) success,
     from each run's attempts."""
-    from sim.classes import BIT_PICK
+    from binpick.sim.classes import BIT_PICK
 
     head = ["proposer", "scene", "trials", "detection %", "skipping % (n)", "placement % (n)", "overall %"]
     rows = []

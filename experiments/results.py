@@ -11,10 +11,10 @@ import os
 import shutil
 from pathlib import Path
 
-from experiments.limits import MAX_SEED
-from sim.config import without_fault_events
-from sim.errors import RunFolderError
-from sim.files import read_json, read_rows, write_bytes_atomic, write_json_atomic
+from binpick.experiments.limits import MAX_SEED
+from binpick.sim.config import without_fault_events
+from binpick.sim.errors import RunFolderError
+from binpick.sim.files import read_json, read_rows, write_bytes_atomic, write_json_atomic
 
 
 def check_seed(seed: int, what: str = "--seed") -> None:

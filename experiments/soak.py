@@ -21,15 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.judge import Outcome
-from experiments import results
-from experiments.limits import MAX_SOAK_TRIALS, MAX_WORKERS
-from experiments.report import markdown_table
-from experiments.trials import TrialSpec, run_trials
-from experiments.workers import IN_FLIGHT_PER_WORKER
-from sim import files
-from sim.config import SCENES, FaultConfig, scene_config
-from sim.errors import ConfigError, WorkerDied
+from binpick.controllers.judge import Outcome
+from binpick.experiments import results
+from binpick.experiments.limits import MAX_SOAK_TRIALS, MAX_WORKERS
+from binpick.experiments.report import markdown_table
+from binpick.experiments.trials import TrialSpec, run_trials
+from binpick.experiments.workers import IN_FLIGHT_PER_WORKER
+from binpick.sim import files
+from binpick.sim.config import SCENES, FaultConfig, scene_config
+from binpick.sim.errors import ConfigError, WorkerDied
 
 MONITOR_PERIOD_S = 0.5
 

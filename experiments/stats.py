@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from detector import dataset
-from detector.plots import plt
-from sim.catalog import CLASS_NAMES
-from sim.files import write_json_atomic
-from sim.labels import SMALL_AREA_RATIO
+from binpick.detector import dataset
+from binpick.detector.plots import plt
+from binpick.sim.catalog import CLASS_NAMES
+from binpick.sim.files import write_json_atomic
+from binpick.sim.labels import SMALL_AREA_RATIO
 
 
 def collect(root: Path) -> dict:

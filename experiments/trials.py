@@ -15,25 +15,26 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.attempt import act, perceive
-from controllers.calibration import calibrate
-from controllers.executor import GraspExecutor
-from controllers.ik import ArmIK
-from controllers.judge import Outcome, TrialRow, intended_part
-from controllers.start_pose import make_scene
-from detector.proposer import check_proposer, describe, make_proposer, proposer_seed
-from experiments import results
-from experiments.limits import MAX_TRIALS, MAX_WORKERS
-from experiments.metrics import format_table, summarize
-from experiments.overlap import warn_overlap
-from experiments.video import TrialVideo
-from experiments.workers import run_parallel
-from sim import files
-from sim.cells import make_workcell
-from sim.config import SceneConfig, scene_key
-from sim.errors import SimulationInvalid
-from sim.layout import sample_layout
-from sim.physics import step_physics
+from binpick.controllers.attempt import act, perceive
+from binpick.controllers.calibration import calibrate
+from binpick.controllers.executor import GraspExecutor
+from binpick.controllers.ik import ArmIK
+from binpick.controllers.judge import Outcome, TrialRow, intended_part
+from binpick.controllers.start_pose import make_scene
+from binpick.detector.proposer import check_proposer, check_tool, describe, make_proposer, reset_for_trial
+from binpick.experiments import results
+from binpick.experiments.limits import MAX_TRIALS, MAX_WORKERS
+from binpick.experiments.metrics import format_table, summarize
+from binpick.experiments.overlap import warn_overlap
+from binpick.experiments.video import TrialVideo
+from binpick.experiments.workers import run_parallel
+from binpick.sim import files
+from binpick.sim.catalog import part_type
+from binpick.sim.cells import make_workcell
+from binpick.sim.config import SceneConfig, scene_key
+from binpick.sim.errors import SimulationInvalid
+from binpick.sim.layout import sample_layout
+from binpick.sim.physics import step_physics
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -86,7 +87,7 @@ class TrialRunner:
         try:
             scene.reset(seed)
             row.draws = scene.draws
-            self.proposer.reset(proposer_seed(seed))
+            reset_for_trial(self.proposer, seed)
             perception = perceive(scene, self.proposer, calibration)
             if perception.candidates:
                 target = intended_part(perception.candidates[0], perception.truth)
@@ -201,6 +202,7 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
     video_dir = out / "videos" if video > 0 else None
     done = {r["trial"] for r in results.trial_rows(out / "attempts.jsonl")}
     proposer = make_proposer(spec.proposer, **spec.proposer_args)  # the run's one (workers build their own)
+    check_tool(proposer, spec.proposer, part_type(spec.scene_config.part_types[0]).tool)
     warn_overlap(spec.proposer, proposer,
                  {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]

@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from sim.errors import WorkerDied
+from binpick.sim.errors import WorkerDied
 
 IN_FLIGHT_PER_WORKER = 4
 SHUTDOWN_WAIT_S = 30.0  # a worker still running this long after the pool's end is killed

@@ -13,4 +13,4 @@ GYM_IDS = {"binpick/Bin-v0": "bin-v0", "binpick/BinDense-v0": "bin-dense-v0", "b
 
 for _gym_id, _scene in GYM_IDS.items():
     if _gym_id not in gymnasium.registry:
-        gymnasium.register(id=_gym_id, entry_point="experiments.gym_env:BinPickEnv", kwargs={"scene": _scene})
+        gymnasium.register(id=_gym_id, entry_point="binpick.experiments.gym_env:BinPickEnv", kwargs={"scene": _scene})

@@ -8,7 +8,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 MIN_VIEWS = 6  # board views a calibration needs
 MAX_VIEWS = 200  # --views: more adds nothing to a checkerboard calibration but minutes

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-from sim.classes import BIT_PICK, BIT_TYPES, CLASS_NAMES, HOUSEHOLD_TYPES, class_id
-from sim.errors import ConfigError
-from sim.parts import PartType, Primitive, quat_about
+from binpick.sim.classes import BIT_PICK, BIT_TYPES, CLASS_NAMES, HOUSEHOLD_TYPES, class_id
+from binpick.sim.errors import ConfigError
+from binpick.sim.parts import PartType, Primitive, quat_about
 
 __all__ = ["CATALOG", "CLASS_NAMES", "PartType", "class_id", "part_type"]
 

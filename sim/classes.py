@@ -6,7 +6,7 @@ classes are appended, never reordered.
 
 from __future__ import annotations
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 BIT_TYPES: tuple[str, ...] = ("PH2", "PH2L", "PH3", "PH3L", "CIC8", "CIC10", "1s", "2s", "3s", "7s", "PH1s", "PH2s")
 BIT_PICK: frozenset[str] = frozenset(BIT_TYPES[:6])  # S3: six picking targets, six to skip

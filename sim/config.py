@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
-from sim.errors import ConfigError
-from sim.robot import ROBOTS
+from binpick.sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
+from binpick.sim.errors import ConfigError
+from binpick.sim.robot import ROBOTS
 
 WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum")
 CAMERA_MOUNTS = ("fixed", "wrist")

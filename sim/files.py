@@ -10,7 +10,7 @@ import json
 import os
 from pathlib import Path
 
-from sim.errors import FileFormatError
+from binpick.sim.errors import FileFormatError
 
 
 def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):

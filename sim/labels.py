@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.camera import Frame, project
+from binpick.sim.camera import Frame, project
 
 SMALL_AREA_RATIO = 0.01
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.catalog import part_type
-from sim.config import SceneConfig
-from sim.errors import ConfigError
-from sim.parts import PartType
+from binpick.sim.catalog import part_type
+from binpick.sim.config import SceneConfig
+from binpick.sim.errors import ConfigError
+from binpick.sim.parts import PartType
 
 PART_GAP = 0.006  # m, least clearance between parts' footprints at placement (apart, not piled)
 PLACEMENT_TRIES = 2000  # rejection-sampling draws per part

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.camera import Frame
-from sim.errors import TruthAccessError
+from binpick.sim.camera import Frame
+from binpick.sim.errors import TruthAccessError
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,7 +81,7 @@ def capture(scene, camera: str | None = None, calibration=None) -> tuple[Observa
 
     calibration: an estimate with K and T_world_camera (controllers.calibration), which the
     observation then carries; the truth keeps the true camera."""
-    from sim.labels import ground_truth
+    from binpick.sim.labels import ground_truth
 
     camera = camera or scene.camera
     frame = scene.observe(camera)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from sim.config import SceneConfig, SensorConfig, sensor_preset
-from sim.errors import ConfigError
+from binpick.sim.config import SceneConfig, SensorConfig, sensor_preset
+from binpick.sim.errors import ConfigError
 
 
 def _convert(name: str, current, text: str):

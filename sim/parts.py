@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from sim.classes import class_id
-from sim.errors import ConfigError
-from sim.materials import Material, material
+from binpick.sim.classes import class_id
+from binpick.sim.errors import ConfigError
+from binpick.sim.materials import Material, material
 
 RESTS = ("side", "upright", "flat")
 JAWS = ("across", "along", "free")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.errors import SimulationInvalid
+from binpick.sim.errors import SimulationInvalid
 
 
 def step_physics(m: mujoco.MjModel, d: mujoco.MjData, steps: int, when: str) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.camera import Frame, camera_pose_from_mujoco, intrinsics_from_fovy, project
-from sim.sensor import apply_sensor
+from binpick.sim.camera import Frame, camera_pose_from_mujoco, intrinsics_from_fovy, project
+from binpick.sim.sensor import apply_sensor
 
 _FAR = 1e6
 _OBJ_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)

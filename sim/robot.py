@@ -11,8 +11,8 @@ import dm_control
 import mujoco
 import numpy as np
 
-from assets import ROBOT_XML
-from sim.errors import ConfigError
+from binpick.assets import ROBOT_XML
+from binpick.sim.errors import ConfigError
 
 ARM_JOINTS: tuple[str, ...] = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 ARM_ACTUATORS = ARM_JOINTS

@@ -12,17 +12,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim import robot, spec_build
-from sim.catalog import part_type
-from sim.cells import make_workcell
-from sim.cells.base import TOP_CAMERA
-from sim.config import SceneConfig
-from sim.errors import ConfigError, SimulationInvalid
-from sim.layout import sample_layout
-from sim.parts import PartType
-from sim.physics import check_simulation, step_physics
-from sim.poses import tool_down_pose
-from sim.spec_build import WRIST_CAMERA, WRIST_CAMERA_POS
+from binpick.sim import robot, spec_build
+from binpick.sim.catalog import part_type
+from binpick.sim.cells import make_workcell
+from binpick.sim.cells.base import TOP_CAMERA
+from binpick.sim.config import SceneConfig
+from binpick.sim.errors import ConfigError, SimulationInvalid
+from binpick.sim.layout import sample_layout
+from binpick.sim.parts import PartType
+from binpick.sim.physics import check_simulation, step_physics
+from binpick.sim.poses import tool_down_pose
+from binpick.sim.spec_build import WRIST_CAMERA, WRIST_CAMERA_POS
 
 SETTLE_REDRAWS = 3  # a scene that blows up while settling is drawn again this many times (datagen, gym reset)
 OBSERVE_HEIGHT = 0.50  # m, TCP height of the eye-in-hand observation pose
@@ -101,7 +101,7 @@ class Scene:
         bags, draws["part_rgba"] = spec_build.add_parts(spec, layout, rng, cfg.randomize.colours)
         clutter = [spec_build.add_clutter(spec, i, rng) for i in range(cfg.clutter)]
         if calibration_board is not None:
-            from sim.calibration_board import add_board
+            from binpick.sim.calibration_board import add_board
 
             add_board(spec, calibration_board, np.array([*self.cell.pick_centre, self.cell.floor_z]))
         self.close()
@@ -268,7 +268,7 @@ class Scene:
     @property
     def renderer(self):
         if self._renderer is None:
-            from sim.render import SceneRenderer
+            from binpick.sim.render import SceneRenderer
 
             self._renderer = SceneRenderer(self)
         return self._renderer

@@ -7,9 +7,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE
-from sim.config import SceneConfig
-from sim.parts import PartType
+from binpick.sim.cells.base import ENV_CONAFFINITY, ENV_CONTYPE
+from binpick.sim.config import SceneConfig
+from binpick.sim.parts import PartType
 
 SUCTION_SITE = "suction_tip"
 VIEW_CAMERA = "view"

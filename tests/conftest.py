@@ -4,8 +4,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
-from controllers.start_pose import make_scene
-from sim.config import SENSOR_PRESETS, SceneConfig  # noqa: E402
+from binpick.controllers.start_pose import make_scene
+from binpick.sim.config import SENSOR_PRESETS, SceneConfig  # noqa: E402
 
 
 @pytest.fixture(scope="session")

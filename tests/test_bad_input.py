@@ -23,10 +23,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from experiments.cli import build_parser, main
-from experiments.cli_options import Number
-from experiments.datagen import DatagenSpec, generate
-from sim.config import FaultConfig, RandomizationConfig, SceneConfig, SensorConfig
+from binpick.experiments.cli import build_parser, main
+from binpick.experiments.cli_options import Number
+from binpick.experiments.datagen import DatagenSpec, generate
+from binpick.sim.config import FaultConfig, RandomizationConfig, SceneConfig, SensorConfig
 
 # ---- every numeric option of every command ---------------------------------------------------------------
 PLACEHOLDERS = {"datagen": ["--out", "{tmp}/o"], "eval": ["--data", "{tmp}/d", "--out", "{tmp}/o"],
@@ -78,6 +78,18 @@ NAME_CASES = {
     "unknown proposer": (["trials", "--proposer", "nope"], "valid: oracle"),
     "unknown proposer (eval)": (["eval", "--proposer", "nope", "--data", "{ds}", "--out", "{tmp}/o"],
                                 "valid: oracle"),
+    "plugin that does not import": (["trials", "--proposer", "no_such_module:Factory"], "does not import"),
+    "plugin whose import fails": (["trials", "--proposer", "broken_plugin:Factory"], "needs a licence server"),
+    "plugin not a path": (["trials", "--proposer", "a b:c"], "not a MODULE:FACTORY path"),
+    "plugin attribute missing": (["trials", "--proposer", "bad_plugins:Nope"], "has no attribute Nope"),
+    "plugin factory not callable": (["trials", "--proposer", "bad_plugins:NOT_CALLABLE"], "not a callable"),
+    "plugin without propose": (["trials", "--proposer", "bad_plugins:no_propose"], "no propose() method"),
+    "plugin option unknown": (["trials", "--proposer", "bad_plugins:WrongCandidates", "--proposer-set", "x=1"],
+                              "has no option 'x'; valid: none"),
+    "plugin returns no candidates": (["trials", "--proposer", "bad_plugins:WrongCandidates", "--trials", "1",
+                                      "--no-progress", "--out", "{tmp}/o"], "not a list of"),
+    "plugin for another tool": (["trials", "--scene", "bags-v0", "--proposer", "bad_plugins:FingersOnly",
+                                 "--trials", "1", "--out", "{tmp}/o"], "this scene's tool is suction"),
     "unknown scene option": (["trials", "--set", "bogus=1"], "valid: workcell, robot, parts"),
     "unknown nested option": (["trials", "--set", "sensor.bogus=1"], "valid: sensor.model"),
     "option without value": (["trials", "--set", "parts"], "name=value"),
@@ -427,7 +439,7 @@ def test_a_few_cases_in_a_fresh_process_print_one_line(tmp_path):
 
     for argv in (["trials", "--trials", "0"], ["trials", "--set", "fovy=nan"],
                  ["trials", "--proposer", "yolov8-n", "--proposer-set", f"weights={tmp_path / 'none.pt'}"]):
-        r = subprocess.run([sys.executable, "-m", "experiments.cli", *argv], capture_output=True, text=True,
+        r = subprocess.run([sys.executable, "-m", "binpick.experiments.cli", *argv], capture_output=True, text=True,
                            timeout=120, env={**os.environ, "MUJOCO_GL": "egl"})
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
 

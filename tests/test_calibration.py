@@ -4,9 +4,9 @@ import dataclasses
 
 import pytest
 
-from controllers.calibration import calibrate
-from controllers.start_pose import make_scene
-from sim.config import RandomizationConfig, scene_config
+from binpick.controllers.calibration import calibrate
+from binpick.controllers.start_pose import make_scene
+from binpick.sim.config import RandomizationConfig, scene_config
 
 
 @pytest.mark.parametrize("scene_id, randomize", [
@@ -23,7 +23,7 @@ def test_calibration_recovers_the_camera_pose(scene_id, randomize):
 
 
 def test_trial_with_estimated_camera_records_the_residual():
-    from experiments.trials import TrialRunner, TrialSpec
+    from binpick.experiments.trials import TrialRunner, TrialSpec
 
     cfg = dataclasses.replace(scene_config("bin-v0"), camera_pose="estimated",
                               randomize=RandomizationConfig(camera_mm=10.0, camera_deg=1.0))

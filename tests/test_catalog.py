@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from sim.catalog import (
+from binpick.sim.catalog import (
     BITS,
     CATALOG,
     CLASS_NAMES,
@@ -14,9 +14,9 @@ from sim.catalog import (
     TERMINALS,
     part_type,
 )
-from sim.classes import BIT_PICK
-from sim.materials import material
-from sim.parts import PartType, Primitive
+from binpick.sim.classes import BIT_PICK
+from binpick.sim.materials import material
+from binpick.sim.parts import PartType, Primitive
 
 
 def _inner_radius(pt: PartType) -> float:

@@ -2,15 +2,15 @@ import cv2
 import numpy as np
 import pytest
 
-from detector.classical.angle import canny_angle, foreground_mask, pca_angle
-from detector.classical.aspect import aspect_ratio_angle
-from detector.classical.box_segment import box_mask, mask_iou
-from detector.classical.depth_repair import repair_depth
-from detector.classical.suction import pick_order, rotation_between, suction_pose
-from detector.evaluation import angle_difference
-from sim.camera import intrinsics_from_fovy, project
-from sim.labels import ground_truth
-from sim.scene import TOP_CAMERA
+from binpick.detector.classical.angle import canny_angle, foreground_mask, pca_angle
+from binpick.detector.classical.aspect import aspect_ratio_angle
+from binpick.detector.classical.box_segment import box_mask, mask_iou
+from binpick.detector.classical.depth_repair import repair_depth
+from binpick.detector.classical.suction import pick_order, rotation_between, suction_pose
+from binpick.detector.evaluation import angle_difference
+from binpick.sim.camera import intrinsics_from_fovy, project
+from binpick.sim.labels import ground_truth
+from binpick.sim.scene import TOP_CAMERA
 
 
 def _bar(angle_deg: float, size=(120, 160)):
@@ -97,7 +97,7 @@ def test_rodrigues_rotation_and_pick_order():
 
 
 def test_classical_proposer_finds_every_part(settled_scene):
-    from detector.classical_proposer import ClassicalProposer
+    from binpick.detector.classical_proposer import ClassicalProposer
 
     frame = settled_scene.observe(TOP_CAMERA)
     labels = [lab for lab in ground_truth(settled_scene, frame, TOP_CAMERA) if lab.box is not None]
@@ -110,7 +110,7 @@ def test_classical_proposer_finds_every_part(settled_scene):
 
 
 def test_dropout_holes_are_filled_and_real_holes_kept():
-    from detector.classical.support import fill_dropout_holes
+    from binpick.detector.classical.support import fill_dropout_holes
 
     yy, xx = np.mgrid[0:40, 0:40]
     r = np.hypot(xx - 20, yy - 20)

@@ -1,6 +1,6 @@
 """Refusals that must leave a run folder usable (the bad-input corpus is tests/test_bad_input.py)."""
 
-from experiments.cli import main
+from binpick.experiments.cli import main
 
 
 def test_resume_with_another_config_is_refused_and_keeps_results(tmp_path, capsys):
@@ -31,8 +31,8 @@ def test_only_binpicks_errors_become_one_line_a_bug_shows_its_traceback(monkeypa
     which the command line must not dress up as bad input."""
     import pytest
 
-    from experiments.commands import stats
-    from sim.errors import DatasetError, SimulationInvalid
+    from binpick.experiments.commands import stats
+    from binpick.sim.errors import DatasetError, SimulationInvalid
 
     def raising(error):
         def run(args):

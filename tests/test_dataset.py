@@ -4,11 +4,11 @@ import cv2
 import numpy as np
 import pytest
 
-from detector import dataset
-from experiments.cli import main
-from experiments.datagen import DatagenSpec, generate
-from sim.catalog import CLASS_NAMES
-from sim.config import SceneConfig
+from binpick.detector import dataset
+from binpick.experiments.cli import main
+from binpick.experiments.datagen import DatagenSpec, generate
+from binpick.sim.catalog import CLASS_NAMES
+from binpick.sim.config import SceneConfig
 
 SPEC = DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=4, width=320, height=240), frames=6,
                    sequence_length=2, seed=3)
@@ -135,7 +135,7 @@ def test_bad_datasets_exit_2_with_one_line(tiny, tmp_path, capsys, setup, argv, 
 
 
 def test_eval_writes_the_metrics_keys_and_plots(tiny, tmp_path):
-    from experiments.eval_run import evaluate
+    from binpick.experiments.eval_run import evaluate
 
     root, _ = tiny
     m = evaluate("oracle", root, "train", tmp_path / "ev")
@@ -150,15 +150,15 @@ def test_eval_writes_the_metrics_keys_and_plots(tiny, tmp_path):
 
 
 def test_stats_and_report(tiny, tmp_path):
-    from experiments.report import write_report
-    from experiments.stats import write_stats
+    from binpick.experiments.report import write_report
+    from binpick.experiments.stats import write_stats
 
     root, _ = tiny
     s = write_stats(root, tmp_path / "st")
     assert s["objects"] == sum(len(json.loads((root / "coco" / f"{x}.json").read_text())["annotations"])
                                for x in ("train", "val", "test"))
     assert (tmp_path / "st" / "dataset_stats.png").stat().st_size > 1000
-    from experiments.eval_run import evaluate
+    from binpick.experiments.eval_run import evaluate
 
     evaluate("classical", root, "train", tmp_path / "ev")
     text = write_report([tmp_path / "ev"], tmp_path / "rep")
@@ -177,7 +177,7 @@ def test_no_test_scene_of_one_dataset_is_a_training_scene_of_another():
         for s, split in enumerate(spec.sequence_splits()):
             by_split.setdefault(split, set()).add(spec.scene_seed(s))
     assert by_split["train"] and by_split["test"] and not by_split["train"] & (by_split["test"] | by_split["val"])
-    from experiments.trials import TrialSpec
+    from binpick.experiments.trials import TrialSpec
 
     run = TrialSpec(scene="bin-v0", scene_config=SceneConfig(), proposer="oracle", seed=0)
     trials = {run.trial_seed(i) for i in range(200)}
@@ -187,8 +187,8 @@ def test_no_test_scene_of_one_dataset_is_a_training_scene_of_another():
 def test_a_scene_that_blows_up_is_drawn_again_and_said_so(tmp_path, capsys):
     """fault.settle_blowup (tests only) blows up settling for a seeded share of scenes: datagen draws each
     such scene again from its split's stream, with a warning line, and records the redraw."""
-    from sim.config import FaultConfig
-    from sim.errors import SimulationInvalid
+    from binpick.sim.config import FaultConfig
+    from binpick.sim.errors import SimulationInvalid
 
     cfg = SceneConfig(parts=2, width=160, height=120, fault=FaultConfig(settle_blowup=0.5))
     generate(DatagenSpec(scene="bin-v0", scene_config=cfg, frames=6, seed=5), tmp_path / "d", progress=False)

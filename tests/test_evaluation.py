@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from detector.dataset import coco_categories, rectangle_corners
-from detector.evaluation import (
+from binpick.detector.dataset import coco_categories, rectangle_corners
+from binpick.detector.evaluation import (
     angle_difference,
     coco_metrics,
     cornell_accuracy,

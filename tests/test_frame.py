@@ -1,9 +1,9 @@
 import numpy as np
 
-from controllers.start_pose import make_scene
-from sim.camera import backproject, project
-from sim.labels import ground_truth
-from sim.scene import TOP_CAMERA
+from binpick.controllers.start_pose import make_scene
+from binpick.sim.camera import backproject, project
+from binpick.sim.labels import ground_truth
+from binpick.sim.scene import TOP_CAMERA
 
 
 def test_frame_shapes_and_dtypes(settled_scene):
@@ -52,7 +52,7 @@ def test_projected_part_points_land_on_that_part(settled_scene):
 
 
 def test_light_changes_the_image_not_the_labels():
-    from sim.config import SceneConfig
+    from binpick.sim.config import SceneConfig
 
     means = []
     for light in (1.0, 0.4):

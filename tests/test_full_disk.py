@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from controllers.judge import TrialRow
-from experiments.cli import main
-from sim import files
+from binpick.controllers.judge import TrialRow
+from binpick.experiments.cli import main
+from binpick.sim import files
 
 DATAGEN = ["datagen", "--frames", "4", "--seed", "5", "--set", "parts=2", "--set", "width=160", "--set", "height=120",
            "--no-progress"]

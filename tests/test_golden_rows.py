@@ -15,8 +15,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from golden.record import GOLDEN, RUNS, golden_spec  # noqa: E402
 
-from controllers.judge import TrialRow  # noqa: E402
-from experiments.trials import TrialRunner  # noqa: E402
+from binpick.controllers.judge import TrialRow  # noqa: E402
+from binpick.experiments.trials import TrialRunner  # noqa: E402
 
 torch.set_num_threads(1)  # as the rows were recorded (and as workers run): oneDNN's sums depend on the threads
 ROWS = [json.loads(line) for line in gzip.decompress(GOLDEN.read_bytes()).decode().splitlines()]

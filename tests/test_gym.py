@@ -2,7 +2,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
-import sim  # noqa: F401  (registers binpick/Bin-v0)
+import binpick  # noqa: F401  (registers binpick/Bin-v0)
 
 SMALL = {"parts": 3, "width": 160, "height": 120}
 
@@ -45,9 +45,9 @@ def test_same_seed_same_rollout():
 def test_reset_draws_again_where_settling_blows_up():
     import pytest
 
-    from experiments.gym_env import BinPickEnv
-    from sim.config import FaultConfig, SceneConfig
-    from sim.errors import SimulationInvalid
+    from binpick.experiments.gym_env import BinPickEnv
+    from binpick.sim.config import FaultConfig, SceneConfig
+    from binpick.sim.errors import SimulationInvalid
 
     faulty = SceneConfig(fault=FaultConfig(settle_blowup=0.5), **SMALL)
     env = BinPickEnv("bin-v0", config=faulty)

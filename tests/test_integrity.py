@@ -8,13 +8,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import sim  # noqa: F401  (registers the gym ids)
-from controllers.start_pose import make_scene
-from detector.proposer import PROPOSERS, is_privileged, make_proposer, propose
-from experiments.trials import TrialRunner, TrialSpec
-from sim.config import SceneConfig, scene_config
-from sim.errors import TruthAccessError
-from sim.observation import Observation, capture
+import binpick  # noqa: F401  (registers the gym ids)
+from binpick.controllers.start_pose import make_scene
+from binpick.detector.proposer import PROPOSERS, is_privileged, make_proposer, propose
+from binpick.experiments.trials import TrialRunner, TrialSpec
+from binpick.sim.config import SceneConfig, scene_config
+from binpick.sim.errors import TruthAccessError
+from binpick.sim.observation import Observation, capture
 
 HOME = {"csam-yolo": "bits-v0", "yolox-shrink": "household-v0", "yolox": "household-v0", "bag-suction": "bags-v0"}
 SENSOR_ONLY = [name for name in PROPOSERS if not is_privileged(make_proposer(name))]
@@ -101,8 +101,8 @@ class _Spy:
 
 
 def test_eval_hands_proposers_observations_only(tmp_path, monkeypatch):
-    from experiments.datagen import DatagenSpec, generate
-    from experiments.eval_run import evaluate
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.experiments.eval_run import evaluate
 
     root = tmp_path / "ds"
     generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=3, width=160, height=120), frames=4,
@@ -122,8 +122,8 @@ def test_gym_observation_holds_no_truth_unless_privileged():
 
 def test_wrong_class_on_the_belt_fails_placement():
     """The action names a class; a sorting cell puts the part in that class's bin, never its true one."""
-    from detector.oracle import OracleProposer
-    from sim.catalog import CLASS_NAMES
+    from binpick.detector.oracle import OracleProposer
+    from binpick.sim.catalog import CLASS_NAMES
 
     outcomes = {}
     for wrong in (False, True):

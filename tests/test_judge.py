@@ -10,21 +10,21 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.attempt import Perception, act, perceive
-from controllers.executor import ExecutorConfig, GraspExecutor
-from controllers.ik import ArmIK
-from controllers.judge import Outcome, TrialRow
-from controllers.start_pose import make_scene
-from detector.candidates import GraspCandidate, GraspPose
-from detector.oracle import OracleProposer
-from sim.camera import project
-from sim.catalog import CLASS_NAMES, part_type
-from sim.cells.base import PlaceTarget
-from sim.config import SENSOR_PRESETS, scene_config
-from sim.errors import SimulationInvalid
-from sim.observation import capture
-from sim.poses import tool_down_pose
-from sim.scene import Scene
+from binpick.controllers.attempt import Perception, act, perceive
+from binpick.controllers.executor import ExecutorConfig, GraspExecutor
+from binpick.controllers.ik import ArmIK
+from binpick.controllers.judge import Outcome, TrialRow
+from binpick.controllers.start_pose import make_scene
+from binpick.detector.candidates import GraspCandidate, GraspPose
+from binpick.detector.oracle import OracleProposer
+from binpick.sim.camera import project
+from binpick.sim.catalog import CLASS_NAMES, part_type
+from binpick.sim.cells.base import PlaceTarget
+from binpick.sim.config import SENSOR_PRESETS, scene_config
+from binpick.sim.errors import SimulationInvalid
+from binpick.sim.observation import capture
+from binpick.sim.poses import tool_down_pose
+from binpick.sim.scene import Scene
 
 IDEAL = SENSOR_PRESETS["ideal"]
 

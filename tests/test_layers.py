@@ -13,7 +13,7 @@ LAYERS = ("sim", "detector", "controllers", "experiments")
 
 
 def _module(path: Path) -> str:
-    parts = path.relative_to(ROOT).with_suffix("").parts
+    parts = ("binpick", *path.relative_to(ROOT).with_suffix("").parts)
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
@@ -34,7 +34,7 @@ def _imports() -> dict[str, set[str]]:
 
 def test_no_room_imports_one_above_it():
     upward = [f"{m} -> {dep}" for m, deps in _imports().items() for dep in sorted(deps)
-              if LAYERS.index(dep.split(".")[0]) > LAYERS.index(m.split(".")[0])]
+              if LAYERS.index(dep.split(".")[1]) > LAYERS.index(m.split(".")[1])]
     assert upward == []
 
 

@@ -1,7 +1,7 @@
 import pytest
 
-from experiments.metrics import summarize, wilson_interval
-from sim.files import append_row, read_rows
+from binpick.experiments.metrics import summarize, wilson_interval
+from binpick.sim.files import append_row, read_rows
 
 
 def test_wilson_interval_known_values():
@@ -41,7 +41,7 @@ def test_a_torn_row_is_left_out_by_reading_and_cut_off_by_the_next_append(tmp_pa
 
 
 def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
-    from experiments.paired import paired_comparison
+    from binpick.experiments.paired import paired_comparison
 
     def rows(successes):
         return [{"trial": i, "seed": 100 + i, "success": s} for i, s in enumerate(successes)]
@@ -71,7 +71,7 @@ def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
 
 
 def test_atomic_writes_leave_the_old_file_or_the_new_one_and_name_the_path(tmp_path):
-    from sim.files import write_text_atomic
+    from binpick.sim.files import write_text_atomic
 
     target = tmp_path / "summary.md"
     write_text_atomic(target, "old\n")

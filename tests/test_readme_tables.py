@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.cli import main
+from binpick.experiments.cli import main
 
 ROOT = Path(__file__).parents[1]
 MARKER = re.compile(r"<!-- (binpick report [^>]*?) -->\n((?:\|.*\n)+)")

@@ -1,9 +1,9 @@
 import mujoco
 import numpy as np
 
-from controllers.ik import ArmIK
-from sim.poses import rotation_angle, tool_down_pose
-from sim.robot import ARM_JOINTS, HOME_QPOS, TCP_SITE, robot_model
+from binpick.controllers.ik import ArmIK
+from binpick.sim.poses import rotation_angle, tool_down_pose
+from binpick.sim.robot import ARM_JOINTS, HOME_QPOS, TCP_SITE, robot_model
 
 
 def test_dh_kinematics_match_the_ur5e():
@@ -59,7 +59,7 @@ def test_arm_reaches_random_poses_within_2mm_and_1deg():
 
 
 def test_gripper_constants_match_the_mjcf():
-    from sim.robot import GRIPPER_STROKE, PAD_GEOMS, PAD_SIZE_M
+    from binpick.sim.robot import GRIPPER_STROKE, PAD_GEOMS, PAD_SIZE_M
 
     m = robot_model()
     for name in PAD_GEOMS:

@@ -6,19 +6,19 @@ import mujoco
 import numpy as np
 import pytest
 
-import sim
-from controllers.judge import TrialRow
-from controllers.start_pose import make_scene
-from experiments.trials import TrialRunner, TrialSpec
-from sim.catalog import part_type
-from sim.cells.nests import Nest
-from sim.config import SCENES, RandomizationConfig, SceneConfig, SensorConfig, scene_config
+import binpick
+from binpick.controllers.judge import TrialRow
+from binpick.controllers.start_pose import make_scene
+from binpick.experiments.trials import TrialRunner, TrialSpec
+from binpick.sim.catalog import part_type
+from binpick.sim.cells.nests import Nest
+from binpick.sim.config import SCENES, RandomizationConfig, SceneConfig, SensorConfig, scene_config
 
 SMALL = {"width": 320, "height": 240}
 
 
 def test_every_scene_has_a_gym_id():
-    assert sorted(sim.GYM_IDS.values()) == sorted(SCENES)
+    assert sorted(binpick.GYM_IDS.values()) == sorted(SCENES)
 
 
 @pytest.mark.parametrize("scene_id", sorted(SCENES))
@@ -156,8 +156,8 @@ def test_surface_randomization_changes_the_look_not_the_layout():
 def test_an_arena_overflow_is_a_sim_invalid_not_a_crash():
     """MuJoCo's fatal error when an exploding contact set overflows the arena (soak: bin-dense-v0 trial 202 of
     seed 0 while settling) is SimulationInvalid, which trials record as SIM_INVALID."""
-    from sim.errors import SimulationInvalid
-    from sim.physics import step_physics
+    from binpick.sim.errors import SimulationInvalid
+    from binpick.sim.physics import step_physics
 
     boxes = "".join(f'<body pos="0 0 {0.01 * i}"><freejoint/><geom type="box" size=".05 .05 .05"/></body>'
                     for i in range(30))

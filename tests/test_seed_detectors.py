@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 import torch
 
-from controllers.start_pose import make_scene
-from detector.msgd.anchors import anchor_groups, cover_sides, match, matching_table, square_iou
-from detector.msgd.config import MSGDConfig
-from detector.msgd.loss import MSGDLoss, decode, encode
-from detector.msgd.model import MSGD, flatten
-from detector.yolo.config import ModelConfig
-from detector.yolo.csam import ChannelSpatialAttention
-from detector.yolo.loss import Targets
-from detector.yolo.model import Detector, count_parameters
-from detector.yolo.yolox import YOLOXLoss, decode_yolox
+from binpick.controllers.start_pose import make_scene
+from binpick.detector.msgd.anchors import anchor_groups, cover_sides, match, matching_table, square_iou
+from binpick.detector.msgd.config import MSGDConfig
+from binpick.detector.msgd.loss import MSGDLoss, decode, encode
+from binpick.detector.msgd.model import MSGD, flatten
+from binpick.detector.yolo.config import ModelConfig
+from binpick.detector.yolo.csam import ChannelSpatialAttention
+from binpick.detector.yolo.loss import Targets
+from binpick.detector.yolo.model import Detector, count_parameters
+from binpick.detector.yolo.yolox import YOLOXLoss, decode_yolox
 
 torch.set_num_threads(1)
 MAPS_320 = [(40, 40), (20, 20), (10, 10), (5, 5), (3, 3)]
@@ -74,8 +74,8 @@ def test_yolox_loss_falls_on_a_tiny_overfit_set(name):
 
 @pytest.mark.parametrize("name", ["csam-yolov8-n", "yolox-shrink-n"])
 def test_seed_yolo_variants_run_alike_in_onnx_runtime(name):
-    from detector.yolo.infer import detect
-    from detector.yolo.onnx_backend import OnnxDetector
+    from binpick.detector.yolo.infer import detect
+    from binpick.detector.yolo.onnx_backend import OnnxDetector
 
     torch.manual_seed(0)
     model = Detector(ModelConfig.from_name(name, num_classes=2, class_ids=(9, 12))).eval()
@@ -165,18 +165,18 @@ def test_msgd_bad_input_and_config_errors():
         MSGDConfig(t_b=1.5)
     with pytest.raises(ValueError, match=r"\(B, 4, H, W\)"):
         MSGD(MSGDConfig())(torch.rand(1, 3, 64, 64))
-    from detector.msgd.infer import predict
+    from binpick.detector.msgd.infer import predict
 
     with pytest.raises(ValueError, match="needs the frame's"):
         predict(MSGD(MSGDConfig()), np.zeros((64, 64, 3), np.uint8), None)
 
 
 def test_msgd_trains_in_folds_and_resumes(tmp_path):
-    from detector.msgd.data import folds
-    from detector.msgd.train import MSGDTrainConfig, train_msgd
-    from detector.weights_file import MSGD, load_weights
-    from experiments.datagen import DatagenSpec, generate
-    from sim.config import SceneConfig
+    from binpick.detector.msgd.data import folds
+    from binpick.detector.msgd.train import MSGDTrainConfig, train_msgd
+    from binpick.detector.weights_file import MSGD, load_weights
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig
 
     data = tmp_path / "data"
     generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=1, width=128, height=96), frames=10, seed=1),
@@ -198,7 +198,7 @@ def test_msgd_trains_in_folds_and_resumes(tmp_path):
 
 
 def _detections(labels, scores):
-    from detector.yolo.infer import Detections
+    from binpick.detector.yolo.infer import Detections
 
     boxes = np.array([lab.box for lab in labels], np.float32)
     return Detections(boxes, np.array(scores, np.float32), np.array([lab.class_id for lab in labels]),
@@ -206,9 +206,9 @@ def _detections(labels, scores):
 
 
 def test_s1_stage_repairs_the_centre_depth_and_reads_the_jaw_off_the_aspect_ratio(settled_scene):
-    from detector.classical.aspect import aspect_ratio_angle
-    from detector.yolo.proposer import aspect_grasps
-    from sim.labels import ground_truth
+    from binpick.detector.classical.aspect import aspect_ratio_angle
+    from binpick.detector.yolo.proposer import aspect_grasps
+    from binpick.sim.labels import ground_truth
 
     frame = settled_scene.observe()
     lab = next(lab for lab in ground_truth(settled_scene, frame, settled_scene.camera) if lab.box is not None)
@@ -222,10 +222,10 @@ def test_s1_stage_repairs_the_centre_depth_and_reads_the_jaw_off_the_aspect_rati
 
 
 def test_s2_stage_picks_confident_bags_largest_mask_first():
-    from detector.classical.box_segment import mask_iou
-    from detector.yolo.proposer import suction_grasps
-    from sim.config import SCENES
-    from sim.labels import ground_truth
+    from binpick.detector.classical.box_segment import mask_iou
+    from binpick.detector.yolo.proposer import suction_grasps
+    from binpick.sim.config import SCENES
+    from binpick.sim.labels import ground_truth
 
     scene = make_scene(dataclasses.replace(SCENES["bags-v0"], parts=3))
     try:
@@ -248,11 +248,11 @@ def test_s2_stage_picks_confident_bags_largest_mask_first():
 def test_report_tables_of_the_seed_systems(tmp_path):
     """S3 Table 4 from bits-v0 trials (the oracle knows every class: detection 100%), S4's
     cross-validation table from fold runs."""
-    from detector.msgd.train import MSGDTrainConfig, train_msgd
-    from experiments.datagen import DatagenSpec, generate
-    from experiments.report import write_report
-    from experiments.trials import TrialSpec, run_trials
-    from sim.config import SCENES, SceneConfig
+    from binpick.detector.msgd.train import MSGDTrainConfig, train_msgd
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.experiments.report import write_report
+    from binpick.experiments.trials import TrialSpec, run_trials
+    from binpick.sim.config import SCENES, SceneConfig
 
     run_trials(TrialSpec(scene="bits-v0", scene_config=SCENES["bits-v0"], proposer="oracle"), 4, tmp_path / "bits",
                progress=False)
@@ -274,9 +274,9 @@ def test_report_tables_of_the_seed_systems(tmp_path):
                                                       ("yolox", "household-v0", 0), ("msgd", "bin-v0", 0),
                                                       ("bag-suction", "bags-v0", 0)])
 def test_shipped_seed_proposers_find_a_part_in_their_scene(proposer, scene_id, seed):
-    from detector.proposer import make_proposer, propose
-    from sim.config import SCENES
-    from sim.observation import capture
+    from binpick.detector.proposer import make_proposer, propose
+    from binpick.sim.config import SCENES
+    from binpick.sim.observation import capture
 
     scene = make_scene(SCENES[scene_id])
     try:

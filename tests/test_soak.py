@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from experiments.soak import run_soak
+from binpick.experiments.soak import run_soak
 
 
 def test_soak_survives_blowups_and_killed_workers(tmp_path):

@@ -2,9 +2,9 @@ import json
 
 import pytest
 
-from controllers.judge import TrialRow
-from experiments.trials import TrialRunner, TrialSpec, run_trials
-from sim.config import SceneConfig
+from binpick.controllers.judge import TrialRow
+from binpick.experiments.trials import TrialRunner, TrialSpec, run_trials
+from binpick.sim.config import SceneConfig
 
 SPEC = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=6), proposer="oracle", seed=0)
 
@@ -57,8 +57,8 @@ def test_killed_run_resumes_without_losing_trials(tmp_path):
 
 
 def test_rows_hold_every_draw_and_report_breaks_a_run_down_by_light(tmp_path, capsys):
-    from experiments.cli import main
-    from sim.config import RandomizationConfig
+    from binpick.experiments.cli import main
+    from binpick.sim.config import RandomizationConfig
 
     cfg = SceneConfig(parts=3, width=320, height=240,
                       randomize=RandomizationConfig(light_levels=(1.0, 0.4), light_dir_deg=20, colours=True,
@@ -77,7 +77,7 @@ def test_rows_hold_every_draw_and_report_breaks_a_run_down_by_light(tmp_path, ca
 
 
 def test_a_second_run_on_the_same_folder_is_refused_and_rows_count_once(tmp_path):
-    from experiments import results
+    from binpick.experiments import results
 
     spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="oracle")
     out = tmp_path / "run"
@@ -110,7 +110,7 @@ def test_a_worker_that_cannot_start_fails_the_run_with_its_reason(tmp_path):
 
 
 def test_a_blow_up_while_settling_is_a_sim_invalid_trial(tmp_path):
-    from sim.config import FaultConfig
+    from binpick.sim.config import FaultConfig
 
     cfg = SceneConfig(parts=2, width=160, height=120, fault=FaultConfig(settle_blowup=1.0))
     summary = run_trials(TrialSpec(scene="bin-v0", scene_config=cfg, proposer="oracle"), 2, tmp_path / "r",
@@ -119,8 +119,8 @@ def test_a_blow_up_while_settling_is_a_sim_invalid_trial(tmp_path):
 
 
 def test_a_worker_that_dies_ends_the_run_keeping_what_finished(tmp_path):
-    from sim.config import FaultConfig
-    from sim.errors import WorkerDied
+    from binpick.sim.config import FaultConfig
+    from binpick.sim.errors import WorkerDied
 
     small = SceneConfig(parts=2, width=160, height=120)
     spec = TrialSpec(scene="bin-v0", scene_config=small.replace(fault=FaultConfig(worker_exit=2)), proposer="oracle")

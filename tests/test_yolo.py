@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from detector.weights_file import load_weights, save_weights
-from detector.yolo.assigner import TaskAlignedAssigner
-from detector.yolo.config import ModelConfig
-from detector.yolo.infer import detect, nms
-from detector.yolo.loss import DetectionLoss, Targets
-from detector.yolo.model import Detector, anchor_points, count_parameters
+from binpick.detector.weights_file import load_weights, save_weights
+from binpick.detector.yolo.assigner import TaskAlignedAssigner
+from binpick.detector.yolo.config import ModelConfig
+from binpick.detector.yolo.infer import detect, nms
+from binpick.detector.yolo.loss import DetectionLoss, Targets
+from binpick.detector.yolo.model import Detector, anchor_points, count_parameters
 
 # Tiny tensors: one thread is fastest, and immune to a busy machine's thread contention.
 torch.set_num_threads(1)
@@ -115,7 +115,7 @@ def test_weights_round_trip_and_bad_files(tmp_path):
 
 
 def test_soe_variant_trains_with_grasp_targets():
-    from detector.yolo.config import SOEConfig
+    from binpick.detector.yolo.config import SOEConfig
 
     torch.manual_seed(0)
     cfg = ModelConfig(variant="soe-yolov8")
@@ -149,7 +149,7 @@ MODULE_SWITCHES = ["p2", "fusion", "boundary_attention", "scale_calibration", "r
 
 @pytest.mark.parametrize("switch", MODULE_SWITCHES)
 def test_each_ablation_switch_removes_its_module(switch):
-    from detector.yolo.config import SOEConfig
+    from binpick.detector.yolo.config import SOEConfig
 
     full = Detector(ModelConfig(variant="soe-yolov8"))
     off = {switch: False, **({"scale_aware_assign": False} if switch == "reliability_head" else {})}
@@ -176,7 +176,7 @@ def test_light_p2_head_is_narrower_only_at_stride_4():
 def test_consistency_loss_is_zero_for_predictions_that_follow_the_motion():
     """L_cons (eq. 13) on a pair of frames: zero where frame t's prediction moved by the true
     motion is frame t+1's, positive where it is not, and relaxed for large motion."""
-    from detector.yolo.assigner import Assignment
+    from binpick.detector.yolo.assigner import Assignment
 
     A = 4
     h = torch.zeros(2, A, 6)
@@ -215,9 +215,9 @@ def test_scale_aware_assignment_prefers_small_objects_with_boundary_evidence():
 
 
 def test_train_checkpoints_and_resumes(tmp_path):
-    from detector.yolo.train import TrainConfig, train
-    from experiments.datagen import DatagenSpec, generate
-    from sim.config import SceneConfig
+    from binpick.detector.yolo.train import TrainConfig, train
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig
 
     data = tmp_path / "data"
     generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=3, width=128, height=96), frames=10, seed=1),
@@ -238,7 +238,7 @@ def test_train_checkpoints_and_resumes(tmp_path):
     again = train(cfg, resume=True, progress=False)  # nothing left to do: the history comes back
     assert again["history"] == first["history"]
     # The weights record their training scenes; eval warns where a test split is made of them, not elsewhere.
-    from experiments.eval_run import evaluate
+    from binpick.experiments.eval_run import evaluate
 
     weights = {"weights": str(tmp_path / "run" / "best.pt")}
     recorded = load_weights(tmp_path / "run" / "best.pt").weights_extra["training_data"][0]
@@ -249,9 +249,9 @@ def test_train_checkpoints_and_resumes(tmp_path):
 
 
 def test_crops_mosaics_and_flips_keep_boxes_on_their_parts(tmp_path):
-    from detector.yolo.data import DetectionSamples
-    from experiments.datagen import DatagenSpec, generate
-    from sim.config import SceneConfig
+    from binpick.detector.yolo.data import DetectionSamples
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig
 
     data = tmp_path / "data"
     generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=6, width=320, height=240), frames=3, seed=2),
@@ -274,9 +274,9 @@ def test_crops_mosaics_and_flips_keep_boxes_on_their_parts(tmp_path):
 
 
 def test_pairs_of_consecutive_frames_share_the_window(tmp_path):
-    from detector.yolo.data import DetectionSamples
-    from experiments.datagen import DatagenSpec, generate
-    from sim.config import scene_config
+    from binpick.detector.yolo.data import DetectionSamples
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import scene_config
 
     data = tmp_path / "conveyor"
     config = dataclasses.replace(scene_config("conveyor-v0"), width=320, height=240, belt_speed=0.2)
@@ -296,7 +296,7 @@ def test_pairs_of_consecutive_frames_share_the_window(tmp_path):
 
 
 def test_onnx_backend_matches_torch_and_detects_alike():
-    from detector.yolo.onnx_backend import OnnxDetector, runner
+    from binpick.detector.yolo.onnx_backend import OnnxDetector, runner
 
     torch.manual_seed(0)
     model = Detector(ModelConfig(variant="soe-yolov8", num_classes=2, class_ids=(4, 7))).eval()
@@ -317,11 +317,11 @@ def test_onnx_backend_matches_torch_and_detects_alike():
 
 
 def test_report_puts_ablated_models_beside_the_full_one(tmp_path):
-    from detector.yolo.config import SOEConfig
-    from experiments.datagen import DatagenSpec, generate
-    from experiments.eval_run import evaluate
-    from experiments.report import write_report
-    from sim.config import SceneConfig
+    from binpick.detector.yolo.config import SOEConfig
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.experiments.eval_run import evaluate
+    from binpick.experiments.report import write_report
+    from binpick.sim.config import SceneConfig
 
     data = tmp_path / "data"
     generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=3, width=128, height=96), frames=2, seed=1,

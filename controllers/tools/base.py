@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from controllers.checks import Heights
-from controllers.judge import Attempt, Phase
-from detector.candidates import GraspPose
+from binpick.controllers.checks import Heights
+from binpick.controllers.judge import Attempt, Phase
+from binpick.detector.candidates import GraspPose
 
 
 class ToolAttempt:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.checks import ContactMap, Heights, check_closed, check_reach
-from controllers.judge import Failure, Outcome, Phase, judge_lift
-from controllers.motion import Motion
-from controllers.tools.base import ToolAttempt
-from sim import robot
-from sim.poses import tool_down_pose
+from binpick.controllers.checks import ContactMap, Heights, check_closed, check_reach
+from binpick.controllers.judge import Failure, Outcome, Phase, judge_lift
+from binpick.controllers.motion import Motion
+from binpick.controllers.tools.base import ToolAttempt
+from binpick.sim import robot
+from binpick.sim.poses import tool_down_pose
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
 

@@ -11,13 +11,13 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from controllers.checks import check_reach
-from controllers.judge import Failure, Outcome, Phase, judge_lift
-from controllers.motion import Motion, limit_tilt
-from controllers.tools.base import ToolAttempt
-from sim import robot
-from sim.poses import tool_down_pose
-from sim.spec_build import SUCTION_SITE
+from binpick.controllers.checks import check_reach
+from binpick.controllers.judge import Failure, Outcome, Phase, judge_lift
+from binpick.controllers.motion import Motion, limit_tilt
+from binpick.controllers.tools.base import ToolAttempt
+from binpick.sim import robot
+from binpick.sim.poses import tool_down_pose
+from binpick.sim.spec_build import SUCTION_SITE
 
 SUCTION_REACH_M = 0.032  # the needle takes hold of a surface it touches this close to its tip
 SUCTION_NODES = 4  # the bag's nodes nearest the tip that the suction holds

@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from sim.errors import NoGraspError
+from binpick.sim.errors import NoGraspError
 
 
 def _crop(gray: np.ndarray, box) -> tuple[np.ndarray, int, int]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.errors import NoGraspError
+from binpick.sim.errors import NoGraspError
 
 TABLE_R = np.array([0.5, 0.6, 0.8, 1.6, 1.8])
 TABLE_DEG = np.array([0.0, 10.0, 20.0, 80.0, 90.0])

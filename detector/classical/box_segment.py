@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from sim.errors import NoGraspError
+from binpick.sim.errors import NoGraspError
 
 
 def box_mask(rgb: np.ndarray, depth: np.ndarray, box, min_height: float = 0.0008, iterations: int = 3) -> np.ndarray:

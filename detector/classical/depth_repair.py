@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from sim.errors import NoGraspError
+from binpick.sim.errors import NoGraspError
 
 
 def missing_depth(depth: np.ndarray) -> np.ndarray:

@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from sim.camera import backproject
-from sim.errors import NoDepthError
+from binpick.sim.camera import backproject
+from binpick.sim.errors import NoDepthError
 
 MIN_CONFIDENCE = 0.8
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from sim.camera import backproject
-from sim.errors import NoGraspError
-from sim.observation import Observation
+from binpick.sim.camera import backproject
+from binpick.sim.errors import NoGraspError
+from binpick.sim.observation import Observation
 
 
 def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int = 100, tol: float = 0.0008,

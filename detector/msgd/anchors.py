@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from detector.msgd.config import MSGDConfig
-from sim.errors import ConfigError
+from binpick.detector.msgd.config import MSGDConfig
+from binpick.sim.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -111,8 +111,8 @@ def matching_table(rects: np.ndarray, image_shape: tuple[int, int], map_shapes: 
     """S4 Table 1: for every rectangle (N, 5), the best IoU over the anchors, as oriented rectangles
     (exact polygon IoU with the nearest-angle anchor of every group that can touch it) and
     through cover boxes; the mean and how many exceed 0.7, 0.5 and 0.3."""
-    from detector.dataset import rectangle_corners
-    from detector.evaluation import rect_iou
+    from binpick.detector.dataset import rectangle_corners
+    from binpick.detector.evaluation import rect_iou
 
     groups = anchor_groups(map_shapes, image_shape, cfg)
     rows = {"original": [], "cover box": []}

@@ -6,7 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 MAP_OFFSETS_320 = (8.0, 16.0, 32.0, 64.0, 320.0 / 3.0)  # anchor spacing of the five maps at a 320 input, px
 

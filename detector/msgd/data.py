@@ -14,10 +14,10 @@ import cv2
 import numpy as np
 import torch
 
-from detector import dataset
-from detector.evaluation import rect_angle
-from detector.msgd.model import depth_channel
-from sim.errors import ConfigError
+from binpick.detector import dataset
+from binpick.detector.evaluation import rect_angle
+from binpick.detector.msgd.model import depth_channel
+from binpick.sim.errors import ConfigError
 
 SPLIT_BY = ("image", "object")
 

@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from detector.msgd.anchors import anchor_groups
-from detector.msgd.data import network_input
-from detector.msgd.loss import decode
-from detector.msgd.model import MSGD, flatten
-from sim.errors import ConfigError
+from binpick.detector.msgd.anchors import anchor_groups
+from binpick.detector.msgd.data import network_input
+from binpick.detector.msgd.loss import decode
+from binpick.detector.msgd.model import MSGD, flatten
+from binpick.sim.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,10 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from detector.msgd.anchors import AnchorGroups, match, wrap_half_pi
-from detector.msgd.config import MSGDConfig
-from detector.msgd.model import flatten
-from detector.yolo.boxes import ciou
+from binpick.detector.msgd.anchors import AnchorGroups, match, wrap_half_pi
+from binpick.detector.msgd.config import MSGDConfig
+from binpick.detector.msgd.model import flatten
+from binpick.detector.yolo.boxes import ciou
 
 
 def encode(rects: torch.Tensor, centres: torch.Tensor, sides: torch.Tensor, theta_a: torch.Tensor,

@@ -18,8 +18,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from detector.msgd.config import MSGDConfig
-from sim.errors import ConfigError
+from binpick.detector.msgd.config import MSGDConfig
+from binpick.sim.errors import ConfigError
 
 SIDES = 2  # anchor sides per grid point
 DEPTH_SCALE_M = 0.02  # the depth channel: (depth - median) / this, clipped to +-3

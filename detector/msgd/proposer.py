@@ -6,14 +6,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from detector.candidates import GraspCandidate
-from detector.dataset import rectangle_corners
-from detector.msgd.infer import predict
-from detector.weights_file import MSGD, WEIGHTS_DIR, load_weights
-from detector.yolo.proposer import recipe
-from sim.errors import ConfigError
-from sim.observation import Observation
-from sim.robot import JAW_MARGIN_M
+from binpick.detector.candidates import GraspCandidate
+from binpick.detector.dataset import rectangle_corners
+from binpick.detector.msgd.infer import predict
+from binpick.detector.weights_file import MSGD, WEIGHTS_DIR, load_weights
+from binpick.detector.yolo.proposer import recipe
+from binpick.sim.errors import ConfigError
+from binpick.sim.observation import Observation
+from binpick.sim.robot import JAW_MARGIN_M
 
 
 class MSGDProposer:

@@ -17,19 +17,19 @@ from pathlib import Path
 
 import torch
 
-from detector import dataset
-from detector.evaluation import cornell_accuracy
-from detector.msgd.anchors import anchor_groups
-from detector.msgd.config import MSGDConfig
-from detector.msgd.data import SPLIT_BY, RectSamples, folds
-from detector.msgd.infer import predict
-from detector.msgd.loss import MSGDLoss
-from detector.msgd.model import MSGD
-from detector.training_limits import check_training_options
-from detector.training_run import fit
-from detector.weights_file import save_weights
-from sim.errors import ConfigError
-from sim.files import write_json_atomic
+from binpick.detector import dataset
+from binpick.detector.evaluation import cornell_accuracy
+from binpick.detector.msgd.anchors import anchor_groups
+from binpick.detector.msgd.config import MSGDConfig
+from binpick.detector.msgd.data import SPLIT_BY, RectSamples, folds
+from binpick.detector.msgd.infer import predict
+from binpick.detector.msgd.loss import MSGDLoss
+from binpick.detector.msgd.model import MSGD
+from binpick.detector.training_limits import check_training_options
+from binpick.detector.training_run import fit
+from binpick.detector.weights_file import save_weights
+from binpick.sim.errors import ConfigError
+from binpick.sim.files import write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import torch
 
-from detector.yolo.boxes import box_iou_pairwise
+from binpick.detector.yolo.boxes import box_iou_pairwise
 
 
 @dataclass(frozen=True)

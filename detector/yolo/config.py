@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 VARIANTS = ("yolov8", "yolov8-p2", "soe-yolov8", "csam-yolov8", "yolox", "yolox-shrink")
 SCALES = {"n": (0.33, 0.25), "s": (0.33, 0.50)}  # depth, width multipliers

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from sim.errors import ConfigError
+from binpick.sim.errors import ConfigError
 
 
 class ChannelSpatialAttention(nn.Module):

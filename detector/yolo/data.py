@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 import torch
 
-from detector import dataset
-from detector.yolo.loss import Targets
-from sim.errors import ConfigError
-from sim.labels import SMALL_AREA_RATIO
+from binpick.detector import dataset
+from binpick.detector.yolo.loss import Targets
+from binpick.sim.errors import ConfigError
+from binpick.sim.labels import SMALL_AREA_RATIO
 
 MIN_KEPT_FRACTION = 0.6  # a box cut by a crop is kept when this much of it remains
 OBJECT_COLUMNS = 8  # box x0, y0, x1, y1, grasp centre u, v, small, instance

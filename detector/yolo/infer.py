@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from detector.yolo.model import Detector, predictions, split_aux
-from detector.yolo.onnx_backend import OnnxDetector
-from sim.errors import ConfigError
+from binpick.detector.yolo.model import Detector, predictions, split_aux
+from binpick.detector.yolo.onnx_backend import OnnxDetector
+from binpick.sim.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from detector.yolo.assigner import TaskAlignedAssigner
-from detector.yolo.boxes import ciou
-from detector.yolo.config import ModelConfig
-from detector.yolo.model import anchor_points, decode_boxes, flatten, split_aux
+from binpick.detector.yolo.assigner import TaskAlignedAssigner
+from binpick.detector.yolo.boxes import ciou
+from binpick.detector.yolo.config import ModelConfig
+from binpick.detector.yolo.model import anchor_points, decode_boxes, flatten, split_aux
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,12 @@ import math
 import torch
 from torch import nn
 
-from detector.yolo.config import ModelConfig
-from detector.yolo.csam import ChannelSpatialAttention
-from detector.yolo.layers import SPPF, C2f, Conv
-from detector.yolo.soe import SmallObjectEnhancer
-from detector.yolo.yolox import YOLOXHead, decode_yolox, flatten_yolox, grid_cells
-from sim.errors import ConfigError
+from binpick.detector.yolo.config import ModelConfig
+from binpick.detector.yolo.csam import ChannelSpatialAttention
+from binpick.detector.yolo.layers import SPPF, C2f, Conv
+from binpick.detector.yolo.soe import SmallObjectEnhancer
+from binpick.detector.yolo.yolox import YOLOXHead, decode_yolox, flatten_yolox, grid_cells
+from binpick.sim.errors import ConfigError
 
 
 class Backbone(nn.Module):

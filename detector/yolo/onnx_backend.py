@@ -9,8 +9,8 @@ import warnings
 
 import torch
 
-from detector.yolo.model import Detector, check_images
-from sim.errors import ConfigError
+from binpick.detector.yolo.model import Detector, check_images
+from binpick.sim.errors import ConfigError
 
 BACKENDS = ("torch", "onnx")
 OPSET = 17

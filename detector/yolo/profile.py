@@ -8,8 +8,8 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from detector.yolo.model import Detector, count_parameters
-from detector.yolo.onnx_backend import runner
+from binpick.detector.yolo.model import Detector, count_parameters
+from binpick.detector.yolo.onnx_backend import runner
 
 
 @torch.no_grad()

@@ -20,18 +20,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from detector.candidates import DETECTION_FLOOR, MAX_DETECTIONS, Detection, GraspCandidate
-from detector.classical.aspect import aspect_ratio_angle
-from detector.classical.box_segment import box_mask
-from detector.classical.depth_repair import repair_depth
-from detector.classical.suction import MIN_CONFIDENCE, pick_order
-from detector.classical_proposer import mask_grasp, support_heights
-from detector.lifting import centre_depth
-from detector.weights_file import WEIGHTS_DIR, load_weights
-from detector.yolo.infer import Detections, detect
-from detector.yolo.onnx_backend import runner
-from sim.errors import ConfigError, NoGraspError
-from sim.observation import Observation
+from binpick.detector.candidates import DETECTION_FLOOR, MAX_DETECTIONS, Detection, GraspCandidate
+from binpick.detector.classical.aspect import aspect_ratio_angle
+from binpick.detector.classical.box_segment import box_mask
+from binpick.detector.classical.depth_repair import repair_depth
+from binpick.detector.classical.suction import MIN_CONFIDENCE, pick_order
+from binpick.detector.classical_proposer import mask_grasp, support_heights
+from binpick.detector.lifting import centre_depth
+from binpick.detector.weights_file import WEIGHTS_DIR, load_weights
+from binpick.detector.yolo.infer import Detections, detect
+from binpick.detector.yolo.onnx_backend import runner
+from binpick.sim.errors import ConfigError, NoGraspError
+from binpick.sim.observation import Observation
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane
 GRASP_STAGES = ("mask", "aspect", "suction")

@@ -12,8 +12,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from detector.yolo.config import ModelConfig
-from detector.yolo.layers import Conv
+from binpick.detector.yolo.config import ModelConfig
+from binpick.detector.yolo.layers import Conv
 
 SOBEL_X = torch.tensor([[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]]) / 8.0
 

@@ -11,19 +11,19 @@ from pathlib import Path
 
 import torch
 
-from detector import dataset
-from detector.evaluation import coco_metrics
-from detector.training_limits import check_training_options
-from detector.training_run import fit
-from detector.weights_file import save_weights
-from detector.yolo.config import ModelConfig, SOEConfig
-from detector.yolo.data import DetectionSamples, dataset_class_ids
-from detector.yolo.infer import detect
-from detector.yolo.loss import DetectionLoss
-from detector.yolo.model import Detector
-from detector.yolo.yolox import YOLOXLoss
-from sim.errors import ConfigError
-from sim.files import read_json, write_json_atomic
+from binpick.detector import dataset
+from binpick.detector.evaluation import coco_metrics
+from binpick.detector.training_limits import check_training_options
+from binpick.detector.training_run import fit
+from binpick.detector.weights_file import save_weights
+from binpick.detector.yolo.config import ModelConfig, SOEConfig
+from binpick.detector.yolo.data import DetectionSamples, dataset_class_ids
+from binpick.detector.yolo.infer import detect
+from binpick.detector.yolo.loss import DetectionLoss
+from binpick.detector.yolo.model import Detector
+from binpick.detector.yolo.yolox import YOLOXLoss
+from binpick.sim.errors import ConfigError
+from binpick.sim.files import read_json, write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)

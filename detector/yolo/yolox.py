@@ -23,10 +23,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from detector.yolo.assigner import TaskAlignedAssigner
-from detector.yolo.boxes import ciou
-from detector.yolo.layers import Conv
-from sim.errors import ConfigError
+from binpick.detector.yolo.assigner import TaskAlignedAssigner
+from binpick.detector.yolo.boxes import ciou
+from binpick.detector.yolo.layers import Conv
+from binpick.sim.errors import ConfigError
 
 BOX_DECODES = ("plain", "shrink")
 

@@ -1,13 +1,14 @@
 """One module per `binpick` verb: NAME, HELP, add_arguments(parser) and run(args) -> exit code, each a thin
 layer over library functions a Python user can call the same way."""
 
-from experiments.commands import (
+from binpick.experiments.commands import (
     bench,
     calibrate,
     datagen,
     evaluate,
     gallery,
     measure,
+    proposers,
     render,
     report,
     stats,
@@ -15,4 +16,5 @@ from experiments.commands import (
     trials,
 )
 
-COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench)
+COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench,
+            proposers)

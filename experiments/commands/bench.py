@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import Number, add_seed, add_workers, out_path
-from experiments.limits import MAX_BENCH_RUNS, MAX_SOAK_TRIALS
+from binpick.experiments.cli_options import Number, add_seed, add_workers, out_path
+from binpick.experiments.limits import MAX_BENCH_RUNS, MAX_SOAK_TRIALS
 
 NAME = "bench"
 HELP = "measure physics, rendering, IK and trial speed; write JSON + Markdown"
@@ -34,16 +34,16 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     if args.detectors:
-        from experiments.detector_bench import bench_detectors
+        from binpick.experiments.detector_bench import bench_detectors
 
         print(bench_detectors(args.out, runs=args.runs)["markdown"])
     elif args.soak is not None:
-        from experiments.soak import run_soak
+        from binpick.experiments.soak import run_soak
 
         print(run_soak(args.out, args.soak, seed=args.seed, fault_rate=args.fault_rate, kill_rate=args.kill_rate,
                        workers=args.workers, resume=args.resume)["markdown"])
     else:
-        from experiments.bench import run_bench
+        from binpick.experiments.bench import run_bench
 
         print(run_bench(args.out, trials=args.trials, scene_trials=args.scene_trials)["markdown"])
     return 0

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from experiments.cli_options import Number, add_scene, add_seed, scene_config_of
-from sim.calibration_board import MAX_VIEWS, MIN_VIEWS
+from binpick.experiments.cli_options import Number, add_scene, add_seed, scene_config_of
+from binpick.sim.calibration_board import MAX_VIEWS, MIN_VIEWS
 
 NAME = "calibrate"
 HELP = "calibrate a scene's camera (checkerboard + hand-eye) and print the residual"
@@ -16,8 +16,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from controllers.calibration import calibrate
-    from controllers.start_pose import make_scene
+    from binpick.controllers.calibration import calibrate
+    from binpick.controllers.start_pose import make_scene
 
     scene = make_scene(scene_config_of(args))
     try:

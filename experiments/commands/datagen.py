@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
-from experiments.cli_options import Number, add_resume, add_scene, add_seed, add_workers, out_path, scene_config_of
-from experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
-from sim.errors import ConfigError
+from binpick.experiments.cli_options import (
+    Number,
+    add_resume,
+    add_scene,
+    add_seed,
+    add_workers,
+    out_path,
+    scene_config_of,
+)
+from binpick.experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
+from binpick.sim.errors import ConfigError
 
 NAME = "datagen"
 HELP = "generate a labeled synthetic dataset (COCO, YOLO, Cornell labels)"
@@ -25,7 +33,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from experiments.datagen import DatagenSpec, generate
+    from binpick.experiments.datagen import DatagenSpec, generate
 
     try:
         ratios = tuple(int(x) for x in args.splits.split(":"))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import add_proposer, out_path, proposer_args
+from binpick.experiments.cli_options import add_proposer, out_path, proposer_args
 
 NAME = "eval"
 HELP = "run a proposer over a dataset split: COCO AP, small-object AP, Cornell, latency"
@@ -18,7 +18,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from experiments.eval_run import evaluate
+    from binpick.experiments.eval_run import evaluate
 
     metrics = evaluate(args.proposer, args.data, args.split, args.out, proposer_args(args))
     print(metrics["table"])

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import add_seed, out_path
-from sim.errors import ConfigError
+from binpick.experiments.cli_options import add_seed, out_path
+from binpick.sim.errors import ConfigError
 
 NAME = "gallery"
 HELP = "write one PNG: RGB, depth and a view of every scene"
 
 
 def add_arguments(p) -> None:
-    from sim.config import SCENES
+    from binpick.sim.config import SCENES
 
     out_path(p, "PNG to write", default=Path("docs/gallery.png"))
     add_seed(p, "scene seed", default=1)
@@ -20,8 +20,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from experiments.pictures import scene_gallery, write_png
-    from sim.config import scene_config
+    from binpick.experiments.pictures import scene_gallery, write_png
+    from binpick.sim.config import scene_config
 
     ids = [s for s in args.scenes.split(",") if s]
     if not ids:

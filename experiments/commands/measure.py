@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import Number, add_seed, out_path
-from experiments.limits import MAX_MEASURE
-from sim.errors import ConfigError
+from binpick.experiments.cli_options import Number, add_seed, out_path
+from binpick.experiments.limits import MAX_MEASURE
+from binpick.sim.errors import ConfigError
 
 NAME = "measure"
 HELP = "measure the classical estimators against ground truth (JSON)"
@@ -24,8 +24,8 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import json
 
-    from experiments.measure import MEASURES
-    from sim.files import write_text_atomic
+    from binpick.experiments.measure import MEASURES
+    from binpick.sim.files import write_text_atomic
 
     if args.what not in MEASURES:
         raise ConfigError(f"unknown measurement {args.what!r}; valid: {', '.join(MEASURES)}")

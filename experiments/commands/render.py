@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import add_scene, add_seed, out_path, scene_config_of
+from binpick.experiments.cli_options import add_scene, add_seed, out_path, scene_config_of
 
 NAME = "render"
 HELP = "write PNGs of one seeded scene: labelled RGB, depth, segmentation, view"
@@ -17,9 +17,9 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from controllers.start_pose import make_scene
-    from experiments.pictures import contact_sheet, depth_image, observe_labelled, segmentation_image, write_png
-    from sim.spec_build import VIEW_CAMERA
+    from binpick.controllers.start_pose import make_scene
+    from binpick.experiments.pictures import contact_sheet, depth_image, observe_labelled, segmentation_image, write_png
+    from binpick.sim.spec_build import VIEW_CAMERA
 
     config = scene_config_of(args)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import out_path
-from sim.errors import ConfigError
+from binpick.experiments.cli_options import out_path
+from binpick.sim.errors import ConfigError
 
 NAME = "report"
 HELP = "S0-style tables (Markdown + CSV) and a Pareto plot from run folders"
@@ -27,19 +27,19 @@ def run(args) -> int:
     if missing:
         raise ConfigError(f"not a run folder: {', '.join(missing)}")
     if args.ship is not None:
-        from experiments.results import ship_run
+        from binpick.experiments.results import ship_run
 
         for d in args.dirs:
             print(ship_run(d, args.ship))
         return 0
     if args.table or args.by:
-        from experiments.readme_tables import readme_table
+        from binpick.experiments.readme_tables import readme_table
 
         print(readme_table(args.dirs, args.table or args.by, args.before), end="")
         return 0
     if args.out is None:
         raise ConfigError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
-    from experiments.report import write_report
+    from binpick.experiments.report import write_report
 
     print(write_report(args.dirs, args.out))
     print(f"report in {args.out}/ (report.md, *.csv, pareto.png)")

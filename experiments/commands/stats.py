@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import out_path
+from binpick.experiments.cli_options import out_path
 
 NAME = "stats"
 HELP = "dataset statistics (S0 Fig. 3): area histogram, centre density, occlusion"
@@ -18,7 +18,7 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import json
 
-    from experiments.stats import write_stats
+    from binpick.experiments.stats import write_stats
 
     out = args.out or args.data / "stats"
     print(json.dumps(write_stats(args.data, out), indent=2))

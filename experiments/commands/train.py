@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from detector.training_limits import TRAINING_LIMITS
-from experiments.cli_options import Number, add_resume, add_seed, bool_or_number, out_path, pairs
-from sim.errors import ConfigError
+from binpick.detector.training_limits import TRAINING_LIMITS
+from binpick.experiments.cli_options import Number, add_resume, add_seed, bool_or_number, out_path, pairs
+from binpick.sim.errors import ConfigError
 
 NAME = "train"
 HELP = "train a detector on binpick datasets (CPU, checkpoints, --resume)"
@@ -45,11 +45,11 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from detector import dataset
+    from binpick.detector import dataset
 
     data = tuple(str(d) for d in args.data)
     if args.model == "msgd":
-        from detector.msgd.train import MSGDTrainConfig, train_msgd
+        from binpick.detector.msgd.train import MSGDTrainConfig, train_msgd
 
         if args.soe_sets:
             raise ConfigError("--soe-set belongs to --model soe-yolov8-n|s")
@@ -59,7 +59,7 @@ def run(args) -> int:
                               split_by=args.split_by, val_frames=args.val_frames, seed=args.seed)
         trainer = train_msgd
     else:
-        from detector.yolo.train import TrainConfig, train
+        from binpick.detector.yolo.train import TrainConfig, train
 
         if args.msgd_sets or args.folds:
             raise ConfigError("--msgd-set and --folds belong to --model msgd")

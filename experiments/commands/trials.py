@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.cli_options import (
+from binpick.experiments.cli_options import (
     Number,
     add_proposer,
     add_resume,
@@ -14,7 +14,7 @@ from experiments.cli_options import (
     proposer_args,
     scene_config_of,
 )
-from experiments.limits import MAX_TRIALS
+from binpick.experiments.limits import MAX_TRIALS
 
 NAME = "trials"
 HELP = "run seeded first-attempt grasp trials and print the success table"
@@ -35,7 +35,7 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import time
 
-    from experiments.trials import TrialSpec, run_trials
+    from binpick.experiments.trials import TrialSpec, run_trials
 
     config = scene_config_of(args)
     out = args.out or Path("runs") / f"{args.scene}_{args.proposer}_seed{args.seed}_{time.strftime('%Y%m%d-%H%M%S')}"

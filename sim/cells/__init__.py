@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from sim.cells.base import PlaceTarget, Workcell
-from sim.cells.conveyor import BitsConveyor, SortingConveyor
-from sim.cells.drum import DrumCell
-from sim.cells.fixture import FixtureCell
-from sim.cells.table import HouseholdTable
-from sim.cells.tray import TrayCell
-from sim.errors import ConfigError
+from binpick.sim.cells.base import PlaceTarget, Workcell
+from binpick.sim.cells.conveyor import BitsConveyor, SortingConveyor
+from binpick.sim.cells.drum import DrumCell
+from binpick.sim.cells.fixture import FixtureCell
+from binpick.sim.cells.table import HouseholdTable
+from binpick.sim.cells.tray import TrayCell
+from binpick.sim.errors import ConfigError
 
 WORKCELLS: dict[str, type[Workcell]] = {
     "tray": TrayCell, "conveyor": SortingConveyor, "bits": BitsConveyor, "fixture": FixtureCell,

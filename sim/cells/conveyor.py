@@ -10,10 +10,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.catalog import part_type
-from sim.cells.base import PlaceTarget, Workcell, add_open_box, env_geom, in_box
-from sim.cells.nests import NestTargets, nest_row
-from sim.errors import ConfigError
+from binpick.sim.catalog import part_type
+from binpick.sim.cells.base import PlaceTarget, Workcell, add_open_box, env_geom, in_box
+from binpick.sim.cells.nests import NestTargets, nest_row
+from binpick.sim.errors import ConfigError
 
 BELT_X = 0.45
 BELT_Y = (-0.45, 0.60)  # m, belt start and end

@@ -9,7 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box, env_geom
+from binpick.sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box, env_geom
 
 DRUM_CENTER = np.array([0.50, 0.0])
 DRUM_RADIUS = 0.28  # m, inner

@@ -5,10 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sim.catalog import part_type
-from sim.cells.base import env_geom
-from sim.cells.nests import NestTargets, nest_row
-from sim.cells.tray import TrayCell
+from binpick.sim.catalog import part_type
+from binpick.sim.cells.base import env_geom
+from binpick.sim.cells.nests import NestTargets, nest_row
+from binpick.sim.cells.tray import TrayCell
 
 PLATE_CENTER = np.array([0.2, -0.40])
 PLATE_TOP_Z = 0.02

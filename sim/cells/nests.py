@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim.cells.base import PlaceTarget, env_geom
-from sim.errors import ConfigError
-from sim.parts import PartType
-from sim.robot import PAD_SIZE_M
+from binpick.sim.cells.base import PlaceTarget, env_geom
+from binpick.sim.errors import ConfigError
+from binpick.sim.parts import PartType
+from binpick.sim.robot import PAD_SIZE_M
 
 WALL_M = 0.004  # wall thickness
 RELIEF_M = PAD_SIZE_M[1] + 0.008  # wall cut-out width for a finger (pad width + slack), m

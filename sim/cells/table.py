@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box
+from binpick.sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box
 
 BOX_CENTER = np.array([0.12, -0.45])
 BOX_SIZE = (0.24, 0.20)

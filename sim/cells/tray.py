@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box
+from binpick.sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box
 
 TRAY_WALL_HEIGHT = 0.04  # m above the floor
 BIN_CENTER = np.array([0.15, -0.42])

@@ -18,9 +18,9 @@ from tqdm import tqdm
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE.parent.parent))
 
-from controllers.judge import TrialRow  # noqa: E402
-from experiments.trials import TrialRunner, TrialSpec  # noqa: E402
-from sim.config import SCENES, scene_config  # noqa: E402
+from binpick.controllers.judge import TrialRow  # noqa: E402
+from binpick.experiments.trials import TrialRunner, TrialSpec  # noqa: E402
+from binpick.sim.config import SCENES, scene_config  # noqa: E402
 
 GOLDEN = HERE / "rows.jsonl.gz"
 RUNS = [(scene, "oracle", 20) for scene in SCENES] + [("bin-dense-v0", "soe-yolov8-n", 10)]
