@@ -24,13 +24,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+class _Help(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless it says it already or there is none to say."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if "default" in text or default is None or default is False or default == [] or \
+                default == argparse.SUPPRESS or not action.option_strings:
+            return text
+        return f"{text} (default {default})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from binpick.experiments.commands import COMMANDS
 
-    p = _Parser(prog="binpick", description="Closed-loop simulated bin-picking benchmark.")
+    p = _Parser(prog="binpick", description="Closed-loop simulated bin-picking benchmark.", formatter_class=_Help)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for command in COMMANDS:
-        command.add_arguments(sub.add_parser(command.NAME, help=command.HELP))
+        command.add_arguments(sub.add_parser(command.NAME, help=command.HELP, description=command.HELP,
+                                             formatter_class=_Help))
     return p
 
 

@@ -103,7 +103,8 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         metrics["network"] = profile(net, H, W, backend=getattr(proposer, "backend", "torch"))
     title = f"{proposer_name} on {root.name}/{split}"
     titles = [f"{proposer_name}, frame {fid}" for fid in ids[:len(c.examples)]]
-    pictures.write_png(out / "examples.png", pictures.contact_sheet(c.examples, titles))
+    pictures.write_png(out / "examples.png", pictures.contact_sheet(c.examples, titles,
+                                                                  legend=pictures.PROPOSALS_LEGEND))
     plots.pr_curves(metrics["pr_curve"], out / "pr_curve.png", title)
     plots.ap_by_size(metrics["ap_by_size"], out / "ap_by_size.png", title)
     write_json_atomic(out / "metrics.json", metrics)

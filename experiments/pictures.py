@@ -91,11 +91,26 @@ def proposals_image(frame: Frame, candidates, top: int = 5) -> np.ndarray:
     return img
 
 
-def contact_sheet(images: list[np.ndarray], titles: list[str], cols: int = 2) -> np.ndarray:
-    """Tile equally sized RGB images with a title bar each."""
+PROPOSALS_LEGEND = (("true box", (0, 200, 0)), ("candidate box, class, score", (40, 120, 255)),
+                    ("candidate mask", (0, 120, 255)), ("grasp rectangle", (255, 0, 255)),
+                    ("executed jaw: centre, opening", (255, 0, 0)))
+"""What proposals_image draws, in its colours (RGB)."""
+
+
+def contact_sheet(images: list[np.ndarray], titles: list[str], cols: int = 2,
+                  legend: tuple[tuple[str, tuple[int, int, int]], ...] = ()) -> np.ndarray:
+    """Tile equally sized RGB images with a title bar each; `legend`: (text, RGB colour) pairs in a strip
+    below."""
     h, w = images[0].shape[:2]
     rows = (len(images) + cols - 1) // cols
-    sheet = np.full((rows * (h + 24), cols * w, 3), 255, np.uint8)
+    strip = 24 if legend else 0
+    sheet = np.full((rows * (h + 24) + strip, cols * w, 3), 255, np.uint8)
+    x = 6
+    for text, colour in legend:
+        y = rows * (h + 24) + 12
+        cv2.rectangle(sheet, (x, y - 5), (x + 14, y + 5), colour, -1)
+        cv2.putText(sheet, text, (x + 19, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+        x += 19 + cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.42, 1)[0][0] + 16
     for k, (img, title) in enumerate(zip(images, titles, strict=True)):
         r, c = divmod(k, cols)
         tile = cv2.resize(img, (w, h)) if img.shape[:2] != (h, w) else img

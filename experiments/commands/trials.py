@@ -44,5 +44,6 @@ def run(args) -> int:
     summary = run_trials(spec, args.trials, out, workers=args.workers, resume=args.resume, video=args.video,
                          progress=not args.no_progress)
     print(summary["table"])
-    print(f"results in {out}/ (attempts.jsonl, summary.json, summary.md)")
+    videos = f", videos/ (MP4 of the first {args.video} trials)" if args.video else ""
+    print(f"results in {out}/ (attempts.jsonl, summary.json, summary.md{videos})")
     return 0
