@@ -28,11 +28,33 @@ class Number:
         return value
 
 
+class SceneArg(str):
+    """A --scene value: the scene id, carrying the config of the scene file where it named one."""
+
+    config = None
+
+
+def scene_arg(text: str) -> SceneArg:
+    """--scene ID or --scene FILE.toml (read here: a bad file is one line naming it and the key)."""
+    from binpick.sim.scene_file import is_scene_file, read_scene_file
+
+    if not is_scene_file(text):
+        return SceneArg(text)  # a registered id, checked where the scene is built (the error names the valid)
+    try:
+        scene_id, config = read_scene_file(Path(text))
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    arg = SceneArg(scene_id)
+    arg.config = config
+    return arg
+
+
 def add_scene(p: argparse.ArgumentParser, with_set: bool = True) -> None:
-    """--scene ID and --set NAME=VALUE (repeatable)."""
+    """--scene ID or FILE.toml, and --set NAME=VALUE (repeatable)."""
     from binpick.sim.config import SCENES
 
-    p.add_argument("--scene", default="bin-v0", help=f"scene id ({', '.join(SCENES)})")
+    p.add_argument("--scene", type=scene_arg, default="bin-v0",
+                   help=f"scene id ({', '.join(SCENES)}) or a scene file (FILE.toml; binpick scene show ID writes one)")
     if with_set:
         p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                        help="scene option, e.g. parts=8 or light=0.6 (repeatable)")
@@ -84,11 +106,12 @@ def pairs(items: list[str], what: str) -> dict[str, str]:
 
 
 def scene_config_of(args):
-    """The SceneConfig of --scene with the --set overrides applied."""
+    """The SceneConfig of --scene (a registered id or a scene file) with the --set overrides applied."""
     from binpick.sim.config import scene_config
     from binpick.sim.overrides import apply_overrides
 
-    return apply_overrides(scene_config(args.scene), pairs(args.sets, "--set"))
+    base = args.scene.config if getattr(args.scene, "config", None) is not None else scene_config(args.scene)
+    return apply_overrides(base, pairs(args.sets, "--set"))
 
 
 def _number(text: str) -> int | float:

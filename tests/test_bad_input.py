@@ -301,7 +301,32 @@ def _before_csv(text: str):
     return make
 
 
+def _scene_file(text: str, command: str = "trials"):
+    """A scene file of this text, run by `command` (trials, datagen, render, calibrate or scene show)."""
+    def make(ds, tmp):
+        path = tmp / "scene.toml"
+        path.write_text(text)
+        return ["scene", "show", str(path)] if command == "scene" else [command, "--scene", str(path)]
+    return make
+
+
 FILE_CASES = {
+    "scene file: unknown key": (_scene_file("partz = 3\n"), "unknown key 'partz'; valid: workcell"),
+    "scene file: unknown nested key": (_scene_file("[sensor]\nnoise = 1\n"), "unknown key 'sensor.noise'"),
+    "scene file: wrong type": (_scene_file('parts = "many"\n'), "parts = 'many' is not an integer"),
+    "scene file: out of range": (_scene_file("parts = 400\n"), "parts must be between 1 and 40"),
+    "scene file: nested out of range": (_scene_file("[sensor]\ndepth_noise = 9\n", "datagen"),
+                                        "sensor.depth_noise must be 0-0.05"),
+    "scene file: array expected": (_scene_file('part_types = "screw_M3x12"\n', "render"),
+                                   "part_types = 'screw_M3x12' is not an array of strings"),
+    "scene file: unknown part": (_scene_file('part_types = ["screw_M99"]\n'), "unknown part type 'screw_M99'"),
+    "scene file: unknown base": (_scene_file('base = "moon-v0"\n', "scene"), "valid: bin-v0"),
+    "scene file: unknown preset": (_scene_file('sensor = "kinect"\n', "calibrate"), "valid: ideal"),
+    "scene file: table expected": (_scene_file("randomize = 3\n"), "randomize must be a table"),
+    "scene file: bad id": (_scene_file('id = "a/b"\n'), "id = 'a/b' must be"),
+    "scene file: not TOML": (_scene_file("parts = [\n"), "not TOML"),
+    "scene file: missing": (["trials", "--scene", "{tmp}/none.toml"], "none.toml: cannot be read"),
+    "scene file: bool for a number": (_scene_file("light = true\n"), "light = True is not a number"),
     "rows: a line without trial": (_rows_append('{"x": 1}\n'), "line 2 is not a trial row"),
     "rows: a line not JSON": (_rows_append("garbage\n"), "line 2 is not JSON"),
     "rows: a JSON list": (_rows_append("[1, 2]\n"), "line 2 is not a trial row"),

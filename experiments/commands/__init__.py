@@ -11,10 +11,11 @@ from binpick.experiments.commands import (
     proposers,
     render,
     report,
+    scene,
     stats,
     train,
     trials,
 )
 
 COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench,
-            proposers)
+            proposers, scene)
