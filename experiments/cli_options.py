@@ -58,6 +58,13 @@ def add_scene(p: argparse.ArgumentParser, with_set: bool = True) -> None:
     if with_set:
         p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                        help="scene option, e.g. parts=8 or light=0.6 (repeatable)")
+        add_parts_files(p)
+
+
+def add_parts_files(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--parts", dest="part_files", action="append", default=[], type=Path, metavar="FILE",
+                   help="parts file (TOML: mesh and standard parts) whose types --set part_types=... may name "
+                        "(repeatable; sim/part_files.py)")
 
 
 def add_seed(p: argparse.ArgumentParser, help: str, default: int = 0) -> None:
@@ -111,6 +118,9 @@ def scene_config_of(args):
     from binpick.sim.overrides import apply_overrides
 
     base = args.scene.config if getattr(args.scene, "config", None) is not None else scene_config(args.scene)
+    files = tuple(str(Path(f).resolve()) for f in getattr(args, "part_files", []))
+    if files:  # loaded first: --set part_types may name their types
+        base = base.replace(part_files=(*base.part_files, *(f for f in files if f not in base.part_files)))
     return apply_overrides(base, pairs(args.sets, "--set"))
 
 

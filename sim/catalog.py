@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from binpick.sim.classes import BIT_PICK, BIT_TYPES, CLASS_NAMES, HOUSEHOLD_TYPES, class_id
+from binpick.sim.classes import BIT_PICK, BIT_TYPES, CLASS_NAMES, HOUSEHOLD_TYPES, class_id, register_class
 from binpick.sim.errors import ConfigError
 from binpick.sim.parts import PartType, Primitive, quat_about
 
@@ -84,30 +84,54 @@ def _axial_grasp_z(primitives) -> float:
     return sum(p.volume * p.pos[2] for p in primitives) / sum(p.volume for p in primitives)
 
 
-def socket_head_screw(size: str, length_mm: float) -> PartType:
-    """ISO 4762 screw; head from z = 0 to k, shank from k to k + length."""
-    d, dk, k = (x * MM for x in ISO_4762[size])
+def iso_4762_screw(name: str, d_mm: float, dk_mm: float, k_mm: float, length_mm: float,
+                   material: str = "black_oxide_steel", class_name: str = "screw") -> PartType:
+    """An ISO 4762 socket head cap screw of these dimensions (mm: thread d, head diameter dk, head height k,
+    length); head from z = 0 to k, shank from k to k + length."""
+    d, dk, k = (x * MM for x in (d_mm, dk_mm, k_mm))
     prims = (_cylinder(dk / 2, 0.0, k), _cylinder(d / 2, k, k + length_mm * MM))
-    return PartType(name=f"screw_{size}x{length_mm:g}", standard="ISO 4762", class_name="screw", primitives=prims,
+    return PartType(name=name, standard="ISO 4762", class_name=class_name, primitives=prims,
                     rest="side", jaw="across", grasp_point=(0.0, 0.0, _axial_grasp_z(prims)), grasp_width=dk,
-                    material="black_oxide_steel")
+                    material=material)
 
 
-def plain_washer(size: str) -> PartType:
-    """ISO 7089 washer as a ring of boxes (the hole is real in the collision model)."""
-    d1, d2, h = (x * MM for x in ISO_7089[size])
-    return PartType(name=f"washer_{size}", standard="ISO 7089", class_name="washer",
+def iso_7089_washer(name: str, d1_mm: float, d2_mm: float, h_mm: float, material: str = "bright_steel",
+                    class_name: str = "washer") -> PartType:
+    """An ISO 7089 plain washer (mm: inner d1, outer d2, thickness h) as a ring of boxes (the hole is real in
+    the collision model)."""
+    d1, d2, h = (x * MM for x in (d1_mm, d2_mm, h_mm))
+    return PartType(name=name, standard="ISO 7089", class_name=class_name,
                     primitives=ring(d1 / 2, d2 / 2, h), rest="upright", jaw="free", grasp_point=(0.0, 0.0, h / 2),
-                    grasp_width=d2, material="bright_steel", solid_volume=math.pi / 4 * (d2**2 - d1**2) * h,
+                    grasp_width=d2, material=material, solid_volume=math.pi / 4 * (d2**2 - d1**2) * h,
                     extra_visuals=(annulus(d1 / 2, d2 / 2, h),), draw_collision=False)
 
 
-def dowel_pin(size: str) -> PartType:
-    """ISO 2338 parallel pin, a cylinder from z = 0 to l."""
-    d, length = (x * MM for x in ISO_2338[size])
-    return PartType(name=f"pin_{size}", standard="ISO 2338", class_name="pin",
+def iso_2338_pin(name: str, d_mm: float, length_mm: float, material: str = "bright_steel",
+                 class_name: str = "pin") -> PartType:
+    """An ISO 2338 parallel dowel pin (mm: d, length), a cylinder from z = 0 to l."""
+    d, length = d_mm * MM, length_mm * MM
+    return PartType(name=name, standard="ISO 2338", class_name=class_name,
                     primitives=(_cylinder(d / 2, 0.0, length),), rest="side", jaw="across",
-                    grasp_point=(0.0, 0.0, length / 2), grasp_width=d, material="bright_steel")
+                    grasp_point=(0.0, 0.0, length / 2), grasp_width=d, material=material)
+
+
+STANDARD_PARTS = {"ISO 4762": iso_4762_screw, "ISO 7089": iso_7089_washer, "ISO 2338": iso_2338_pin}
+"""The parameterised standard parts a parts file may declare, by standard."""
+
+
+def socket_head_screw(size: str, length_mm: float) -> PartType:
+    """ISO 4762 screw of a tabled size."""
+    return iso_4762_screw(f"screw_{size}x{length_mm:g}", *ISO_4762[size], length_mm)
+
+
+def plain_washer(size: str) -> PartType:
+    """ISO 7089 washer of a tabled size."""
+    return iso_7089_washer(f"washer_{size}", *ISO_7089[size])
+
+
+def dowel_pin(size: str) -> PartType:
+    """ISO 2338 pin of a tabled size."""
+    return iso_2338_pin(f"pin_{size}", *ISO_2338[size])
 
 
 def retaining_ring(size: str) -> PartType:
@@ -275,6 +299,18 @@ S0_TYPES: tuple[str, ...] = tuple(n for n, t in CATALOG.items()
                                           or t.deformable))
 """The small industrial parts of S0 (screws to connectors)."""
 BIT_NAMES: tuple[str, ...] = tuple(f"bit_{b}" for b in BIT_TYPES)
+
+
+def register_part_type(pt: PartType) -> None:
+    """Add a part type (a parts file's) to CATALOG, its class to CLASS_NAMES; the same definition again is
+    a no-op, another under a name taken is refused."""
+    if pt.name in CATALOG:
+        if CATALOG[pt.name] != pt:
+            raise ConfigError(f"part type {pt.name!r} is defined already (a built-in type or another parts file); "
+                              "give it another name")
+        return
+    register_class(pt.class_name)
+    CATALOG[pt.name] = pt
 
 
 def part_type(name: str) -> PartType:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -179,17 +180,17 @@ class FaultConfig:
 class SceneConfig:
     """Everything that defines a scene; the seed picks the rest.
 
-    workcell: one of WORKCELL_NAMES.  robot: one of sim.robot.ROBOTS (the same gripper on each).
-    parts: number of parts dropped in.  part_types: catalog
-    names drawn from, uniformly.  pile: drop the parts onto each other (a dense pile) instead of
-    apart.  clutter: occluders (paper labels, cable pieces) dropped on top.  belt_speed: conveyor
-    speed, m/s.  camera_mount: "fixed" (eye-to-hand, above the parts) or "wrist" (eye-in-hand, the
-    arm starts at an observation pose).  camera_pose: what the perception is told: the "true" camera
-pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibration each trial
-(controllers/calibration.py).  light: key-light intensity, 1.0 = nominal.  width,
-    height: image size, px.  fovy: vertical field of view, degrees.  camera_height: fixed camera
-    above the parts' surface, m.  quality: shadows and 4x multisampling (slower).  timestep:
-    physics step, s.  settle_s: longest settling time, s.  tray_size: inner size of the tray (or
+    workcell: one of WORKCELL_NAMES.  robot: one of sim.robot.ROBOTS (the same gripper on each). parts: number
+    of parts dropped in.  part_types: catalog names drawn from, uniformly.  part_files: parts files
+    (sim/part_files.py) whose part types part_types may name, loaded (and registered in the catalog) with the
+    config.  pile: drop the parts onto each other (a dense pile) instead of apart.  clutter: occluders (paper
+    labels, cable pieces) dropped on top.  belt_speed: conveyor speed, m/s.  camera_mount: "fixed" (eye-to-hand,
+    above the parts) or "wrist" (eye-in-hand, the arm starts at an observation pose).  camera_pose: what the
+    perception is told: the "true" camera pose and intrinsics, or those "estimated" by checkerboard and hand-eye
+    calibration each trial (controllers/calibration.py).  light: key-light intensity, 1.0 = nominal.  width,
+    height: image size, px.  fovy: vertical field of view, degrees.  camera_height: fixed camera above the
+    parts' surface, m.  quality: shadows and 4x multisampling (slower).  timestep: physics step, s.  settle_s:
+    longest settling time, s.  tray_size: inner size of the tray (or
     table area) holding the parts, m.  sensor, randomize, fault: see their classes.
     """
 
@@ -198,6 +199,7 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
     parts: int = 12
     part_types: tuple[str, ...] = ("screw_M3x12", "screw_M4x16", "screw_M5x20", "screw_M6x20", "washer_M6",
                                    "washer_M8", "washer_M10", "pin_3x16", "pin_4x20", "pin_6x24")
+    part_files: tuple[str, ...] = ()
     pile: bool = False
     clutter: int = 0
     belt_speed: float = 0.0
@@ -224,6 +226,7 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
         if self.workcell == "drum" and self.robot != "ur5e":
             raise ConfigError(f"the drum cell's soft bags need robot=ur5e (the {self.robot}'s joint defaults would "
                               "damp the bags' flex nodes, which MuJoCo refuses)")
+        self._load_part_files()
         if not 1 <= self.parts <= 40:
             raise ConfigError(f"parts must be between 1 and 40, got {self.parts}")
         if not self.part_types:
@@ -260,13 +263,32 @@ pose and intrinsics, or those "estimated" by checkerboard and hand-eye calibrati
         if len(self.tray_size) != 2 or not all(0.1 <= s <= 0.5 for s in self.tray_size):
             raise ConfigError(f"tray_size must be two sides of 0.1-0.5 m (x,y), got {self.tray_size}")
 
+    def _load_part_files(self) -> None:
+        from binpick.sim.part_files import load_part_file
+
+        for path in self.part_files:
+            load_part_file(Path(path))
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled (in a worker process): the parts files are loaded there too."""
+        self.__dict__.update(state)
+        self._load_part_files()
+
     def replace(self, **changes) -> SceneConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """The config as recorded with a run (the fault events left out: FaultConfig.EVENTS)."""
-        return without_fault_events(dataclasses.asdict(self))
+        """The config as recorded with a run (the fault events left out: FaultConfig.EVENTS; parts files, where
+        there are any, with the digest of their contents and meshes)."""
+        d = without_fault_events(dataclasses.asdict(self))
+        if self.part_files:
+            from binpick.sim.part_files import digest
+
+            d["part_files_sha256"] = [digest(Path(p)) for p in self.part_files]
+        else:
+            del d["part_files"]
+        return d
 
 
 def without_fault_events(config: dict) -> dict:

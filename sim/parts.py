@@ -15,7 +15,7 @@ Units: metres, kilograms, radians.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
@@ -27,7 +27,7 @@ from binpick.sim.materials import Material, material
 RESTS = ("side", "upright", "flat")
 JAWS = ("across", "along", "free")
 TOOLS = ("fingers", "suction")
-KINDS = ("cylinder", "box", "hexprism", "annulus")
+KINDS = ("cylinder", "box", "hexprism", "annulus", "convex")
 IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
 
 
@@ -50,8 +50,10 @@ class Primitive:
     """One collision primitive in the part frame.
 
     kind: "cylinder" (size = radius, half-length along its z), "box" (size = half-extents) or
-    "hexprism" (size = corner radius, half-length; a convex mesh: a screwdriver bit's shank) or
-    "annulus" (size = inner radius, outer radius, half-thickness; drawn only, never collided).
+    "hexprism" (size = corner radius, half-length; a convex mesh: a screwdriver bit's shank),
+    "annulus" (size = inner radius, outer radius, half-thickness; drawn only, never collided) or
+    "convex" (a convex hull of `vertices`, (N, 3) m in the primitive's frame: one piece of a mesh part's
+    convex decomposition; size = its bounding half-extents).
     pos: (3,) centre, metres.  quat: (w, x, y, z) orientation in the part frame.
     """
 
@@ -59,11 +61,14 @@ class Primitive:
     size: tuple[float, ...]
     pos: tuple[float, float, float]
     quat: tuple[float, float, float, float] = IDENTITY_QUAT
+    vertices: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ConfigError(f"primitive kind {self.kind!r} is not one of {KINDS}")
-        if len(self.size) != (3 if self.kind in ("box", "annulus") else 2) or min(self.size) <= 0:
+        if (self.kind == "convex") != (self.vertices is not None):
+            raise ConfigError("a convex primitive, and only it, is given by vertices")
+        if len(self.size) != (3 if self.kind in ("box", "annulus", "convex") else 2) or min(self.size) <= 0:
             raise ConfigError(f"{self.kind} size {self.size} has the wrong length or a non-positive entry")
 
     @property
@@ -74,11 +79,13 @@ class Primitive:
             return math.pi * (self.size[1] ** 2 - self.size[0] ** 2) * 2 * self.size[2]
         if self.kind == "hexprism":
             return 1.5 * math.sqrt(3.0) * self.size[0] ** 2 * 2 * self.size[1]
+        if self.kind == "convex":
+            return float(self.mesh_local().volume)
         return 8 * self.size[0] * self.size[1] * self.size[2]
 
     def corners(self) -> np.ndarray:
         """(8, 3) corners of the primitive's bounding box in the part frame."""
-        if self.kind == "box":
+        if self.kind in ("box", "convex"):
             hx, hy, hz = self.size
         elif self.kind == "annulus":
             hx, hy, hz = self.size[1], self.size[1], self.size[2]
@@ -98,6 +105,8 @@ class Primitive:
         if self.kind == "annulus":
             return trimesh.creation.annulus(r_min=self.size[0], r_max=self.size[1], height=2 * self.size[2],
                                             sections=48)
+        if self.kind == "convex":
+            return trimesh.convex.convex_hull(self.vertices)
         return hexprism_mesh(self.size[0], self.size[1])
 
     def mesh(self) -> trimesh.Trimesh:
@@ -135,6 +144,10 @@ class PartType:
     extra_visuals: primitives drawn but not collided (details that only the camera sees).
     draw_collision: draw the collision primitives too (False where extra_visuals replace them: a
     washer's round annulus instead of its ring of boxes).
+    visual: a mesh drawn instead of the primitives (a mesh part's own surface, part frame, m), or None.
+    inertia: the body's mass properties where they are known exactly (a mesh part's, from its surface):
+    (com (3,) m, principal moments (3,) kg m^2, principal axes as a quaternion (w, x, y, z)); None = from
+    the collision primitives.
     """
 
     name: str
@@ -153,15 +166,17 @@ class PartType:
     extra_visuals: tuple[Primitive, ...] = ()
     draw_collision: bool = True
     deformable: bool = False
+    visual: trimesh.Trimesh | None = field(default=None, repr=False, compare=False)
+    inertia: tuple | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.primitives:
             raise ConfigError(f"part type {self.name!r} needs at least one primitive")
         if any(p.kind == "annulus" for p in self.primitives):
             raise ConfigError(f"part type {self.name!r}: an annulus is drawn only; collide with a ring of boxes")
-        for field, value, valid in (("rest", self.rest, RESTS), ("jaw", self.jaw, JAWS), ("tool", self.tool, TOOLS)):
+        for key, value, valid in (("rest", self.rest, RESTS), ("jaw", self.jaw, JAWS), ("tool", self.tool, TOOLS)):
             if value not in valid:
-                raise ConfigError(f"part type {self.name!r}: {field} {value!r} is not one of {valid}")
+                raise ConfigError(f"part type {self.name!r}: {key} {value!r} is not one of {valid}")
         material(self.material)
         class_id(self.class_name)
         if self.deformable and (len(self.primitives) != 1 or self.primitives[0].kind != "box"):
@@ -210,6 +225,8 @@ class PartType:
 
     def visual_mesh(self) -> trimesh.Trimesh:
         """One visual mesh of the whole part in the part frame (trimesh)."""
+        if self.visual is not None:
+            return self.visual.copy()
         drawn = (*(self.primitives if self.draw_collision else ()), *self.extra_visuals)
         return trimesh.util.concatenate([p.mesh() for p in drawn])
 

@@ -2,7 +2,8 @@
 
 A file holds an `id` (the scene's name in rows and tables; default the file's stem), an optional `base`
 (a registered scene id to start from; default SceneConfig's defaults) and any SceneConfig field: the
-workcell, robot, the part mix (`part_types`) and count (`parts`), pile, clutter, light, camera (mount,
+workcell, robot, the part mix (`part_types`, and `part_files` whose part types it may name, relative to the
+scene file) and count (`parts`), pile, clutter, light, camera (mount,
 height, field of view, image size), physics (timestep, settle_s) and the tables `[sensor]` (or
 `sensor = "PRESET"`), `[randomize]` and `[fault]` (tests only).  Errors name the file, the key, the bad
 value and what is valid."""
@@ -35,6 +36,7 @@ def to_toml(scene_id: str, config: SceneConfig) -> str:
     import tomli_w
 
     fields = config.to_dict()
+    fields.pop("part_files_sha256", None)
     if config.fault == FaultConfig():
         del fields["fault"]
     head = (f"# binpick scene file: {scene_id}.  binpick trials --scene FILE.toml runs it; every key is a\n"
@@ -48,15 +50,19 @@ def read_scene_file(path: Path) -> tuple[str, SceneConfig]:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"scene file {path}: cannot be read ({getattr(e, 'strerror', None) or e})") from None
-    return parse_scene(text, str(path), default_id=Path(path).stem)
+    return parse_scene(text, str(path), default_id=Path(path).stem, folder=Path(path).resolve().parent)
 
 
-def parse_scene(text: str, where: str, default_id: str = "scene") -> tuple[str, SceneConfig]:
-    """(scene id, config) of a scene file's text; `where` names it in errors."""
+def parse_scene(text: str, where: str, default_id: str = "scene",
+                folder: Path | None = None) -> tuple[str, SceneConfig]:
+    """(scene id, config) of a scene file's text; `where` names it in errors, `folder` is where its relative
+    part_files lie (default: the working folder)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"scene file {where}: not TOML ({e})") from None
+    if isinstance(data.get("part_files"), list):
+        data["part_files"] = [str((folder or Path.cwd()) / p) if isinstance(p, str) else p for p in data["part_files"]]
     scene_id = data.pop("id", default_id)
     if not isinstance(scene_id, str) or not _ID.match(scene_id):
         raise ConfigError(f"scene file {where}: id = {scene_id!r} must be 1-64 letters, digits, '.', '_' or '-'")

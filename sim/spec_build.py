@@ -165,11 +165,18 @@ def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray) ->
         if prim.kind == "hexprism":
             mesh = mesh_name(spec, f"hex_{prim.size[0]:.5f}_{prim.size[1]:.5f}", prim.mesh_local())
             g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **kw)
+        elif prim.kind == "convex":  # a piece of a mesh part's convex decomposition
+            g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name(spec, f"{pt.name}_hull{k}",
+                                                                                  prim.mesh_local()), **kw)
         elif prim.kind == "cylinder":
             g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[*prim.size, 0.0], **kw)
         else:
             g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(prim.size), **kw)
         g.contype, g.conaffinity = ENV_CONTYPE, ENV_CONAFFINITY
+    if pt.inertia is not None:  # a mesh part: the mass properties of its surface, not of its hulls
+        com, moments, axes = pt.inertia
+        body.explicitinertial = True
+        body.mass, body.ipos, body.inertia, body.iquat = pt.mass, list(com), list(moments), list(axes)
     body.add_geom(name=f"part{index}_v", type=mujoco.mjtGeom.mjGEOM_MESH,
                   meshname=mesh_name(spec, f"visual_{pt.name}", pt.visual_mesh()), contype=0, conaffinity=0,
                   group=2, density=0.0, material=mat.name)

@@ -20,8 +20,11 @@ import warnings
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
+import trimesh
+from meshes import hex_nut, write_parts_file
 
 from binpick.experiments.cli import build_parser, main
 from binpick.experiments.cli_options import Number
@@ -310,7 +313,56 @@ def _scene_file(text: str, command: str = "trials"):
     return make
 
 
+def _parts(mesh=None, units: str = "mm", text: str | None = None):
+    """A parts file (with a mesh part of this mesh, or this text) given to trials."""
+    def make(ds, tmp):
+        if text is not None:
+            path = tmp / "parts.toml"
+            path.write_text(text)
+        else:
+            path = write_parts_file(tmp, mesh(), "bad_part", units=units)
+        return ["trials", "--parts", str(path), "--set", "part_types=bad_part"]
+    return make
+
+
+def _open_nut():
+    nut = hex_nut()
+    nut.update_faces(np.arange(len(nut.faces)) != 0)  # one triangle gone: a hole
+    return nut
+
+
+def _flat_tetrahedron():
+    """A closed surface around nothing: a tetrahedron with its four corners in one plane."""
+    return trimesh.Trimesh([[0, 0, 0], [10, 0, 0], [0, 10, 0], [3, 3, 0]], [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]],
+                           process=False)
+
+
 FILE_CASES = {
+    "mesh part: not watertight": (_parts(_open_nut), "not watertight"),
+    "mesh part: no volume": (_parts(_flat_tetrahedron), "no volume"),
+    "mesh part: metres taken for mm": (_parts(hex_nut, units="m"), 'a file in millimetres needs units = "mm"'),
+    "mesh part: a ball rolls": (_parts(lambda: trimesh.creation.icosphere(subdivisions=3, radius=5.0)),
+                                "no stable resting pose"),
+    "mesh part: unknown units": (_parts(hex_nut, units="furlong"), "units 'furlong' is not one of m, cm"),
+    "mesh part: missing mesh": (_parts(text='[[part]]\nname = "x"\nmesh = "none.stl"\n'), "no such mesh file"),
+    "mesh part: not a mesh": (_parts(text='[[part]]\nname = "x"\nmesh = "parts.toml"\n'), "not a mesh"),
+    "parts file: unknown key": (_parts(text='[[part]]\nname = "x"\nmesh = "a.stl"\ncolour = 1\n'),
+                                "unknown key 'colour'; valid: name, class, mesh"),
+    "parts file: no parts": (_parts(text="title = 1\n"), "unknown key 'title'"),
+    "parts file: mesh and standard": (_parts(text='[[part]]\nname = "x"\nmesh = "a.stl"\nstandard = "ISO 7089"\n'),
+                                      "either mesh = FILE or standard"),
+    "parts file: unknown standard": (_parts(text='[[part]]\nname = "x"\nstandard = "ISO 9999"\n'),
+                                     "valid: ISO 4762, ISO 7089, ISO 2338"),
+    "parts file: missing size": (_parts(text='[[part]]\nname = "x"\nstandard = "ISO 2338"\nd_mm = 3\n'),
+                                 "missing length_mm"),
+    "parts file: size not a number": (_parts(text='[[part]]\nname = "x"\nstandard = "ISO 2338"\nd_mm = "3"\n'
+                                                  "length_mm = 16\n"), "d_mm = '3' is not a size in mm"),
+    "parts file: bad class name": (_parts(text='[[part]]\nname = "x"\nclass = "Hex Nut"\nstandard = "ISO 2338"\n'
+                                               "d_mm = 3\nlength_mm = 16\n"), "class name 'Hex Nut' must be"),
+    "parts file: a built-in name": (_parts(text='[[part]]\nname = "pin_3x16"\nstandard = "ISO 2338"\nd_mm = 3.5\n'
+                                                "length_mm = 16\n"), "'pin_3x16' is defined already"),
+    "parts file: not TOML": (_parts(text="[[part\n"), "not TOML"),
+    "parts file: missing": (["trials", "--parts", "{tmp}/none.toml"], "none.toml: cannot be read"),
     "scene file: unknown key": (_scene_file("partz = 3\n"), "unknown key 'partz'; valid: workcell"),
     "scene file: unknown nested key": (_scene_file("[sensor]\nnoise = 1\n"), "unknown key 'sensor.noise'"),
     "scene file: wrong type": (_scene_file('parts = "many"\n'), "parts = 'many' is not an integer"),

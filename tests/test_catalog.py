@@ -98,7 +98,7 @@ def test_every_type_is_valid_and_classes_are_listed():
         assert pt.class_name in CLASS_NAMES
         assert pt.mass > 0 and pt.collision_density > 0
         assert pt.visual_mesh().vertices.shape[1] == 3
-    assert CLASS_NAMES[:3] == ("screw", "washer", "pin")  # the shipped S0 weights rely on these ids
+    assert CLASS_NAMES[:3] == ["screw", "washer", "pin"]  # the shipped S0 weights rely on these ids
 
 
 def test_unknown_part_names_valid_choices():

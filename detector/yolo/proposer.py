@@ -17,15 +17,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from binpick.detector.box_grasps import box_grasps
 from binpick.detector.candidates import DETECTION_FLOOR, MAX_DETECTIONS, Detection, GraspCandidate
 from binpick.detector.classical.aspect import aspect_ratio_angle
 from binpick.detector.classical.box_segment import box_mask
 from binpick.detector.classical.depth_repair import repair_depth
 from binpick.detector.classical.suction import MIN_CONFIDENCE, pick_order
-from binpick.detector.classical_proposer import mask_grasp, support_heights
 from binpick.detector.lifting import centre_depth
 from binpick.detector.weights_file import WEIGHTS_DIR, load_weights
 from binpick.detector.yolo.infer import Detections, detect
@@ -33,7 +32,6 @@ from binpick.detector.yolo.onnx_backend import runner
 from binpick.sim.errors import ConfigError, NoGraspError
 from binpick.sim.observation import Observation
 
-MIN_PART_HEIGHT = 0.0007  # m above the support plane
 GRASP_STAGES = ("mask", "aspect", "suction")
 
 
@@ -99,28 +97,8 @@ class YOLOProposer:
             return aspect_grasps(frame, dets)
         if self.grasp == "suction":
             return suction_grasps(frame, dets, self.min_confidence)
-        height = support_heights(frame)
-        fg = height > MIN_PART_HEIGHT
-        out = []
-        learned_centre = self.net.cfg.grasp_refinement
-        for box, score, cls, centre, rel in zip(dets.boxes, dets.scores, dets.classes, dets.centers,
-                                                dets.reliability, strict=True):
-            x0, y0, x1, y1 = (int(round(b)) for b in box)
-            inside = np.zeros_like(fg)
-            inside[max(y0, 0):y1, max(x0, 0):x1] = fg[max(y0, 0):y1, max(x0, 0):x1]
-            n, labels, stats, _ = cv2.connectedComponentsWithStats(inside.astype(np.uint8), connectivity=8)
-            if n < 2:
-                continue
-            mask = labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-            if mask.sum() < 3:
-                continue
-            g = mask_grasp(frame, height, mask)
-            u, v = (float(centre[0]), float(centre[1])) if learned_centre else (g.u, g.v)  # S0 eq. 11
-            out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
-                                      score=float(score) * (1.0 if g.clearance > -0.002 else 0.2),
-                                      confidence=float(score), boundary_quality=float(rel),
-                                      class_id=int(cls), box=tuple(float(b) for b in box)))
-        return sorted(out, key=lambda c: -c.score)
+        centres = dets.centers if self.net.cfg.grasp_refinement else None  # S0 eq. 11: the learned centre
+        return box_grasps(frame, dets.boxes, dets.scores, dets.classes, centres, dets.reliability)
 
 
 def aspect_grasps(frame: Observation, dets: Detections) -> list[GraspCandidate]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from binpick.experiments.cli_options import scene_arg, scene_config_of
+from binpick.experiments.cli_options import add_parts_files, scene_arg, scene_config_of
 
 NAME = "scene"
 HELP = "print a registered scene (or a scene file, completed) as a scene file"
@@ -14,6 +14,7 @@ def add_arguments(p) -> None:
     show.add_argument("scene", type=scene_arg, metavar="ID|FILE", help="a registered scene id or a FILE.toml")
     show.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                       help="scene option applied before printing, e.g. parts=8 (repeatable)")
+    add_parts_files(show)
 
 
 def run(args) -> int:

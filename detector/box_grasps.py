@@ -1,0 +1,45 @@
+"""binpick's depth grasp stage for detector boxes: what turns any detector's boxes into grasps (the YOLO
+family's default stage; outside detectors call it too, e.g. examples/ultralytics_proposer)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from binpick.detector.candidates import GraspCandidate
+from binpick.detector.classical_proposer import mask_grasp, support_heights
+from binpick.sim.observation import Observation
+
+MIN_PART_HEIGHT = 0.0007  # m above the support plane
+
+
+def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliability=None) -> list[GraspCandidate]:
+    """One grasp per box: the largest blob standing above the support plane (from depth) inside the box,
+    the jaw across its principal axis at its centre, opened to its width.
+
+    boxes: (N, 4) x0, y0, x1, y1 px.  scores: (N,) confidences.  classes: (N,) class ids of
+    binpick.sim.catalog.CLASS_NAMES.  centres: (N, 2) px grasp centres to use instead of the blob's (S0's
+    learned centre), or None.  reliability: (N,) boundary quality in [0, 1], or None.  A grasp whose finger
+    columns hold something taller than the part scores a fifth; boxes without a blob give none.  Returns
+    the candidates, highest score first."""
+    height = support_heights(frame)
+    fg = height > MIN_PART_HEIGHT
+    out = []
+    for k, (box, score, cls) in enumerate(zip(boxes, scores, classes, strict=True)):
+        x0, y0, x1, y1 = (int(round(b)) for b in box)
+        inside = np.zeros_like(fg)
+        inside[max(y0, 0):y1, max(x0, 0):x1] = fg[max(y0, 0):y1, max(x0, 0):x1]
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(inside.astype(np.uint8), connectivity=8)
+        if n < 2:
+            continue
+        mask = labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        if mask.sum() < 3:
+            continue
+        g = mask_grasp(frame, height, mask)
+        u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None else (g.u, g.v)
+        out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
+                                  score=float(score) * (1.0 if g.clearance > -0.002 else 0.2),
+                                  confidence=float(score),
+                                  boundary_quality=float(reliability[k]) if reliability is not None else 1.0,
+                                  class_id=int(cls), box=tuple(float(b) for b in box)))
+    return sorted(out, key=lambda c: -c.score)

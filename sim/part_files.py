@@ -1,0 +1,144 @@
+"""Parts files (`--parts FILE`, or `part_files` of a scene): a user's part types in TOML, mesh parts and
+parameterised standard parts side by side, registered in the catalog so scenes use them by name
+(`--set part_types=hex_nut_M8,washer_M12`).
+
+    [[part]]
+    name = "hex_nut_M8"        # the part type's name (unique)
+    class = "hex_nut"          # its detection class (a new class is appended to CLASS_NAMES)
+    mesh = "hex_nut_M8.stl"    # STL / OBJ / PLY / GLB, relative to this file
+    units = "mm"               # the mesh's length unit: m, cm, mm (default), in
+    material = "bright_steel"  # sim/materials.py: look and density
+    # density = 7850           # kg/m^3, instead of the material's
+    # grasp_point_mm = [0, 0, 3], grasp_width_mm = 13, jaw = "across" | "along" | "free": else from the
+    # principal axes (sim/mesh_parts.py);  pick = false: a sorting cell skips it
+
+    [[part]]
+    name = "washer_M12"
+    standard = "ISO 7089"      # a parameterised standard part: ISO 4762 (d_mm, dk_mm, k_mm, length_mm),
+    d1_mm = 13.0               # ISO 7089 (d1_mm, d2_mm, h_mm), ISO 2338 (d_mm, length_mm)
+    d2_mm = 24.0
+    h_mm = 2.5
+
+Every error names the file, the part and the key."""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+from pathlib import Path
+
+from binpick.sim.catalog import STANDARD_PARTS, register_part_type
+from binpick.sim.classes import register_class
+from binpick.sim.errors import ConfigError
+from binpick.sim.materials import material
+from binpick.sim.mesh_parts import MeshPartSpec, mesh_part
+from binpick.sim.parts import PartType
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+MESH_KEYS = ("name", "class", "mesh", "units", "material", "density", "grasp_point_mm", "grasp_width_mm", "jaw",
+             "pick")
+_LOADED: dict[tuple[str, str], tuple[PartType, ...]] = {}  # (path, digest) -> its part types
+
+
+def digest(path: Path) -> str:
+    """sha256 of a parts file and of every mesh it names (what a recorded run config holds of it)."""
+    path = Path(path)
+    h = hashlib.sha256(_read(path))
+    for entry in _entries(path):
+        if "mesh" in entry and isinstance(entry["mesh"], str) and (path.parent / entry["mesh"]).is_file():
+            h.update((path.parent / entry["mesh"]).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def load_part_file(path: Path) -> tuple[PartType, ...]:
+    """Read a parts file and register its part types (once per file content in a process)."""
+    path = Path(path).resolve()
+    key = (str(path), digest(path))
+    if key not in _LOADED:
+        types = tuple(_part(path, k, entry) for k, entry in enumerate(_entries(path)))
+        for pt in types:
+            register_part_type(pt)
+        _LOADED[key] = types
+    return _LOADED[key]
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as e:
+        raise ConfigError(f"parts file {path}: cannot be read ({e.strerror or e})") from None
+
+
+def _entries(path: Path) -> list[dict]:
+    try:
+        data = tomllib.loads(_read(path).decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"parts file {path}: not TOML ({e})") from None
+    unknown = sorted(set(data) - {"part"})
+    if unknown:
+        raise ConfigError(f"parts file {path}: unknown key {unknown[0]!r}; valid: part (as [[part]] tables)")
+    parts = data.get("part", [])
+    if not isinstance(parts, list) or not parts or not all(isinstance(p, dict) for p in parts):
+        raise ConfigError(f"parts file {path}: declare each part in a [[part]] table (none found)")
+    return parts
+
+
+def _part(path: Path, index: int, entry: dict) -> PartType:
+    name = entry.get("name")
+    where = f"parts file {path}: part {name or index + 1!r}"
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{where}: needs a name")
+    if ("mesh" in entry) == ("standard" in entry):
+        raise ConfigError(f"{where}: give either mesh = FILE or standard = one of {', '.join(STANDARD_PARTS)}")
+    try:
+        if "mesh" in entry:
+            return _mesh_part(path, where, entry)
+        return _standard_part(where, entry)
+    except ConfigError as e:
+        raise ConfigError(str(e) if str(e).startswith("parts file") else f"{where}: {e}") from None
+
+
+def _mesh_part(path: Path, where: str, entry: dict) -> PartType:
+    unknown = sorted(set(entry) - set(MESH_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r}; valid: {', '.join(MESH_KEYS)}")
+    mm = {k: entry[k] for k in ("grasp_point_mm", "grasp_width_mm") if k in entry}
+    for k, v in mm.items():
+        values = v if isinstance(v, list) else [v]
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in values) or \
+                (k == "grasp_point_mm" and len(values) != 3):
+            raise ConfigError(f"{where}: {k} = {v!r} is not {'three numbers' if k == 'grasp_point_mm' else 'a number'}")
+    class_name = entry.get("class", entry["name"])
+    register_class(class_name)
+    look = material(entry.get("material", "bright_steel"))
+    spec = MeshPartSpec(name=entry["name"], class_name=class_name, path=path.parent / str(entry["mesh"]),
+                        units=entry.get("units", "mm"), material=look.name, density=entry.get("density"),
+                        grasp_point=tuple(x / 1000 for x in mm["grasp_point_mm"]) if "grasp_point_mm" in mm else None,
+                        grasp_width=mm["grasp_width_mm"] / 1000 if "grasp_width_mm" in mm else None,
+                        jaw=entry.get("jaw"), pick=bool(entry.get("pick", True)))
+    return mesh_part(spec, look.density)
+
+
+def _standard_part(where: str, entry: dict) -> PartType:
+    build = STANDARD_PARTS.get(entry["standard"])
+    if build is None:
+        raise ConfigError(f"{where}: standard {entry['standard']!r} is unknown; valid: {', '.join(STANDARD_PARTS)}")
+    params = [p for p in inspect.signature(build).parameters if p != "name"]
+    options = {k: v for k, v in entry.items() if k not in ("name", "standard", "class")}
+    unknown = sorted(set(options) - set(params))
+    missing = [p for p, param in inspect.signature(build).parameters.items()
+               if p != "name" and param.default is inspect.Parameter.empty and p not in options]
+    if unknown or missing:
+        raise ConfigError(f"{where}: {'unknown key ' + repr(unknown[0]) if unknown else 'missing ' + missing[0]}; "
+                          f"{entry['standard']} takes {', '.join(params)}, class")
+    for k, v in options.items():
+        if k.endswith("_mm") and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 150):
+            raise ConfigError(f"{where}: {k} = {v!r} is not a size in mm (0-150)")
+    if "class" in entry:
+        register_class(entry["class"])
+        options["class_name"] = entry["class"]
+    return build(entry["name"], **options)
