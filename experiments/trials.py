@@ -185,9 +185,10 @@ def _run_in_worker(index: int) -> dict:
 
 
 def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume: bool = False,
-               progress: bool = True, video: int = 0) -> dict:
+               progress: bool = True, video: int = 0, on_row=None) -> dict:
     """Run trials 0..trials-1 (skipping those already in `out`), then write the summary.
-    video: record the first `video` trials as MP4 under out/videos/."""
+    video: record the first `video` trials as MP4 under out/videos/.  on_row(row): called as each row is
+    written (a sweep's progress bar)."""
     results.check_count(trials, "--trials", 1, MAX_TRIALS)
     results.check_count(workers, "--workers", 1, MAX_WORKERS)
     results.check_count(video, "--video", 0, trials)
@@ -195,10 +196,11 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
     with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
                                                 lambda: rows.exists() and rows.stat().st_size > 0), \
             files.write_fault(spec.scene_config.fault.enospc):
-        return _run_locked(spec, trials, out, workers, progress, video)
+        return _run_locked(spec, trials, out, workers, progress, video, on_row)
 
 
-def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int) -> dict:
+def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int,
+                on_row=None) -> dict:
     video_dir = out / "videos" if video > 0 else None
     done = {r["trial"] for r in results.trial_rows(out / "attempts.jsonl")}
     proposer = make_proposer(spec.proposer, **spec.proposer_args)  # the run's one (workers build their own)
@@ -217,9 +219,12 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
             runner = TrialRunner(spec, proposer)
             try:
                 for i in todo:
-                    files.append_row(rows_path, runner.run(i, _video_path(video_dir, video, i)))
+                    row = runner.run(i, _video_path(video_dir, video, i))
+                    files.append_row(rows_path, row)
                     if bar:
                         bar.update(1)
+                    if on_row:
+                        on_row(row)
             finally:
                 runner.close()
         elif todo:
@@ -227,6 +232,8 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
                 files.append_row(rows_path, row)
                 if bar:
                     bar.update(1)
+                if on_row:
+                    on_row(row)
     finally:
         if bar:
             bar.close()

@@ -34,7 +34,7 @@ from binpick.sim.config import FaultConfig, RandomizationConfig, SceneConfig, Se
 # ---- every numeric option of every command ---------------------------------------------------------------
 PLACEHOLDERS = {"datagen": ["--out", "{tmp}/o"], "eval": ["--data", "{tmp}/d", "--out", "{tmp}/o"],
                 "stats": ["{tmp}/d"], "measure": ["angles"], "train": ["--data", "{tmp}/d", "--out", "{tmp}/o"],
-                "report": ["{tmp}/d"]}
+                "report": ["{tmp}/d"], "sweep": ["--scenes", "bin-v0", "--proposers", "oracle", "--out", "{tmp}/o"]}
 
 
 def _numeric_options() -> list[tuple[str, str, Number]]:
@@ -337,7 +337,39 @@ def _flat_tetrahedron():
                            process=False)
 
 
+def _sweep_spec(text: str):
+    def make(ds, tmp):
+        (tmp / "spec.toml").write_text(text)
+        return ["sweep", str(tmp / "spec.toml"), "--out", str(tmp / "o")]
+    return make
+
+
+SWEEP = ["sweep", "--scenes", "bin-v0", "--proposers", "oracle", "--out", "{tmp}/o"]
 FILE_CASES = {
+    "sweep: grid key not a scene option": ([*SWEEP, "--grid", "lux=1,2"], "unknown scene option 'lux'"),
+    "sweep: grid value out of range": ([*SWEEP, "--grid", "light=1.0,9"], "light must be between 0 and 4"),
+    "sweep: empty grid": ([*SWEEP, "--grid", "light="], "--grid light: give values"),
+    "sweep: grid without values": ([*SWEEP, "--grid", "light"], "--grid expects name=value"),
+    "sweep: unknown scene": (["sweep", "--scenes", "moon-v0", "--proposers", "oracle", "--out", "{tmp}/o"],
+                             "valid: bin-v0"),
+    "sweep: unknown proposer": (["sweep", "--scenes", "bin-v0", "--proposers", "oracle,nope", "--out", "{tmp}/o"],
+                                "unknown proposer 'nope'"),
+    "sweep: nothing to sweep": (["sweep", "--out", "{tmp}/o"], "give a spec file, or --scenes and --proposers"),
+    "sweep: spec and flags": (["sweep", "{tmp}/spec.toml", "--scenes", "bin-v0", "--out", "{tmp}/o"],
+                              "not both"),
+    "sweep spec: unknown key": (_sweep_spec('scenes = ["bin-v0"]\nproposers = ["oracle"]\nscene = 1\n'),
+                                "unknown key 'scene'; valid: scenes"),
+    "sweep spec: grid and conditions": (_sweep_spec('scenes = ["bin-v0"]\nproposers = ["oracle"]\n'
+                                                    '[grid]\nlight = [1]\n[[condition]]\nname = "x"\n'),
+                                        "either [grid] or [[condition]]"),
+    "sweep spec: scenes not a list": (_sweep_spec('scenes = "bin-v0"\nproposers = ["oracle"]\n'),
+                                      "scenes must be a list"),
+    "sweep spec: condition without name": (_sweep_spec('scenes = ["bin-v0"]\nproposers = ["oracle"]\n'
+                                                       "[[condition]]\nset = { light = 1 }\n"), "give name ="),
+    "sweep spec: bad condition value": (_sweep_spec('scenes = ["bin-v0"]\nproposers = ["oracle"]\n'
+                                                    '[[condition]]\nname = "dark"\nset = { light = -1 }\n'),
+                                        "condition 'dark' on bin-v0: light must be between 0 and 4"),
+    "sweep spec: missing": (["sweep", "{tmp}/none.toml", "--out", "{tmp}/o"], "none.toml: cannot be read"),
     "mesh part: not watertight": (_parts(_open_nut), "not watertight"),
     "mesh part: no volume": (_parts(_flat_tetrahedron), "no volume"),
     "mesh part: metres taken for mm": (_parts(hex_nut, units="m"), 'a file in millimetres needs units = "mm"'),

@@ -13,9 +13,10 @@ from binpick.experiments.commands import (
     report,
     scene,
     stats,
+    sweep,
     train,
     trials,
 )
 
 COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench,
-            proposers, scene)
+            proposers, scene, sweep)
