@@ -81,6 +81,20 @@ def add_workers(p: argparse.ArgumentParser, low: int = 1, default: int = 1) -> N
                    help="parallel worker processes")
 
 
+def add_backend(p: argparse.ArgumentParser) -> None:
+    """--backend local|ray and --address (Ray: auto or HOST:PORT; none starts a Ray on this machine)."""
+    p.add_argument("--backend", default="local", help="where the --workers run: local (processes of this machine) "
+                   "or ray (Ray actors; binpick[ray])")
+    p.add_argument("--address", default=None, help="--backend ray: a running cluster, auto or HOST:PORT (default: "
+                   "start a Ray on this machine, on its loopback address)")
+
+
+def backend_of(args):
+    from binpick.experiments.workers import Backend
+
+    return Backend(args.backend, args.address)
+
+
 def add_proposer(p: argparse.ArgumentParser) -> None:
     """--proposer NAME and --proposer-set NAME=VALUE (repeatable)."""
     from binpick.detector.proposer import PROPOSERS

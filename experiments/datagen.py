@@ -24,10 +24,10 @@ from binpick.controllers.start_pose import make_scene
 from binpick.detector import dataset
 from binpick.experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
 from binpick.experiments.results import check_count, check_seed, claimed, run_lock
-from binpick.experiments.workers import run_parallel
+from binpick.experiments.workers import LOCAL, Backend, parallel
 from binpick.sim.config import SceneConfig, scene_key
 from binpick.sim.errors import ConfigError, SimulationInvalid
-from binpick.sim.files import write_fault, write_json_atomic
+from binpick.sim.files import append_row, write_fault, write_json_atomic
 from binpick.sim.labels import ground_truth
 from binpick.sim.physics import step_physics
 
@@ -189,16 +189,19 @@ def _write(sequence: int) -> int:
     return _writer.write(sequence)
 
 
-def generate(spec: DatagenSpec, root: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
-    """Write the dataset; returns counts and throughput (frames per second of this run)."""
+def generate(spec: DatagenSpec, root: Path, workers: int = 1, resume: bool = False, progress: bool = True,
+             backend: Backend = LOCAL) -> dict:
+    """Write the dataset; returns counts and throughput (frames per second of this run).  backend: where the
+    workers run (a sequence retried after its Ray worker died is recorded in root/retries.jsonl)."""
+    backend.start(workers)
     with run_lock(root), claimed(root, spec.to_dict(), resume, "dataset",
                                  lambda: any((root / "frames").glob("*.json"))), \
             write_fault(spec.scene_config.fault.enospc):
         dataset.make_dirs(root, spec.float_depth)
-        return _generate(spec, root, workers, progress)
+        return _generate(spec, root, workers, progress, backend)
 
 
-def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool) -> dict:
+def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool, backend: Backend) -> dict:
     todo = [s for s in range(spec.sequences)
             if not all((root / "frames" / f"{dataset.frame_id(s, k)}.json").exists() for k in range(spec.frames_in(s)))]
     bar = None
@@ -209,7 +212,7 @@ def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool) -> di
                    desc=f"datagen {spec.scene}")
     t0, written = time.perf_counter(), 0
     try:
-        if workers <= 1:
+        if workers <= 1 and backend.in_process:
             writer = _SequenceWriter(spec, root)
             try:
                 for s in todo:
@@ -220,7 +223,10 @@ def _generate(spec: DatagenSpec, root: Path, workers: int, progress: bool) -> di
             finally:
                 writer.close()
         elif todo:
-            for n in run_parallel(_write, todo, workers, _init, (spec, root), "sequence"):
+            def retried(sequence: int, reason: str) -> None:
+                append_row(root / "retries.jsonl", {"sequence": sequence, "reason": reason, "time": time.time()})
+
+            for n in parallel(_write, todo, workers, _init, (spec, root), "sequence", backend, retried):
                 written += n
                 if bar:
                     bar.update(n)

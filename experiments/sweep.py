@@ -37,6 +37,7 @@ from binpick.experiments.metrics import summarize
 from binpick.experiments.paired import paired_comparison
 from binpick.experiments.report import markdown_table
 from binpick.experiments.trials import TrialSpec, run_trials
+from binpick.experiments.workers import LOCAL, Backend
 from binpick.sim import files
 from binpick.sim.config import scene_config
 from binpick.sim.errors import ConfigError
@@ -184,9 +185,11 @@ def read_spec(path: Path) -> SweepSpec:
         raise ConfigError(f"sweep spec {path}: {e}") from None
 
 
-def run_sweep(spec: SweepSpec, out: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
-    """Run every cell (resuming those begun), then write the tables; returns the summary."""
+def run_sweep(spec: SweepSpec, out: Path, workers: int = 1, resume: bool = False, progress: bool = True,
+              backend: Backend = LOCAL) -> dict:
+    """Run every cell (resuming those begun) on the backend, then write the tables; returns the summary."""
     results.check_count(workers, "--workers", 1, MAX_WORKERS)
+    backend.start(workers)
     cells = spec.cells(out)
     rows_of = [d / "attempts.jsonl" for *_, d in cells]
     with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "sweep",
@@ -203,7 +206,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int = 1, resume: bool = False
                 if bar:
                     bar.set_postfix_str(f"{scene} / {proposer} / {condition.name}")
                 run_trials(trial_spec, spec.trials, run_dir, workers=workers, resume=(run_dir / "config.json").exists(),
-                           progress=False, on_row=(lambda _row: bar.update(1)) if bar else None)
+                           progress=False, on_row=(lambda _row: bar.update(1)) if bar else None, backend=backend)
         finally:
             if bar:
                 bar.close()

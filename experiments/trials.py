@@ -27,7 +27,7 @@ from binpick.experiments.limits import MAX_TRIALS, MAX_WORKERS
 from binpick.experiments.metrics import format_table, summarize
 from binpick.experiments.overlap import warn_overlap
 from binpick.experiments.video import TrialVideo
-from binpick.experiments.workers import run_parallel
+from binpick.experiments.workers import LOCAL, Backend, parallel
 from binpick.sim import files
 from binpick.sim.catalog import part_type
 from binpick.sim.cells import make_workcell
@@ -185,22 +185,24 @@ def _run_in_worker(index: int) -> dict:
 
 
 def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume: bool = False,
-               progress: bool = True, video: int = 0, on_row=None) -> dict:
+               progress: bool = True, video: int = 0, on_row=None, backend: Backend = LOCAL) -> dict:
     """Run trials 0..trials-1 (skipping those already in `out`), then write the summary.
     video: record the first `video` trials as MP4 under out/videos/.  on_row(row): called as each row is
-    written (a sweep's progress bar)."""
+    written (a sweep's progress bar).  backend: where the workers run (local processes or Ray actors; a
+    trial retried after its Ray worker died is recorded in out/retries.jsonl)."""
     results.check_count(trials, "--trials", 1, MAX_TRIALS)
     results.check_count(workers, "--workers", 1, MAX_WORKERS)
     results.check_count(video, "--video", 0, trials)
+    backend.start(workers)
     rows = out / "attempts.jsonl"
     with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
                                                 lambda: rows.exists() and rows.stat().st_size > 0), \
             files.write_fault(spec.scene_config.fault.enospc):
-        return _run_locked(spec, trials, out, workers, progress, video, on_row)
+        return _run_locked(spec, trials, out, workers, progress, video, on_row, backend)
 
 
 def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int,
-                on_row=None) -> dict:
+                on_row=None, backend: Backend = LOCAL) -> dict:
     video_dir = out / "videos" if video > 0 else None
     done = {r["trial"] for r in results.trial_rows(out / "attempts.jsonl")}
     proposer = make_proposer(spec.proposer, **spec.proposer_args)  # the run's one (workers build their own)
@@ -215,7 +217,7 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
 
         bar = tqdm(total=trials, initial=trials - len(todo), desc=f"{spec.scene} / {spec.proposer}", unit="trial")
     try:
-        if workers <= 1:
+        if workers <= 1 and backend.in_process:
             runner = TrialRunner(spec, proposer)
             try:
                 for i in todo:
@@ -228,7 +230,11 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
             finally:
                 runner.close()
         elif todo:
-            for row in run_parallel(_run_in_worker, todo, workers, _init_worker, (spec, video_dir, video), "trial"):
+            def retried(trial: int, reason: str) -> None:
+                files.append_row(out / "retries.jsonl", {"trial": trial, "reason": reason, "time": time.time()})
+
+            for row in parallel(_run_in_worker, todo, workers, _init_worker, (spec, video_dir, video), "trial",
+                                backend, retried):
                 files.append_row(rows_path, row)
                 if bar:
                     bar.update(1)

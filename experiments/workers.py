@@ -9,11 +9,55 @@ import multiprocessing as mp
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 
-from binpick.sim.errors import WorkerDied
+from binpick.sim.errors import ConfigError, WorkerDied
 
+BACKENDS = ("local", "ray")
 IN_FLIGHT_PER_WORKER = 4
 SHUTDOWN_WAIT_S = 30.0  # a worker still running this long after the pool's end is killed
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where worker processes run: "local" (spawned processes of this machine) or "ray" (Ray actors;
+    address: None starts a Ray on this machine's loopback, `auto` or HOST:PORT joins a cluster)."""
+
+    kind: str = "local"
+    address: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in BACKENDS:
+            raise ConfigError(f"--backend {self.kind!r} is unknown; valid: {', '.join(BACKENDS)}")
+        if self.address is not None and self.kind != "ray":
+            raise ConfigError("--address is for --backend ray")
+
+    def start(self, workers: int) -> None:
+        """Before a run claims its folder: start or join Ray (bad addresses fail here, before any output)."""
+        if self.kind == "ray":
+            from binpick.experiments.ray_backend import connect
+
+            connect(workers, self.address)
+
+    @property
+    def in_process(self) -> bool:
+        """Whether one worker runs in this process (local, one worker)."""
+        return self.kind == "local"
+
+
+LOCAL = Backend()
+"""The default backend: spawned processes of this machine."""
+
+
+def parallel(task: Callable, items: Iterable, workers: int, initializer: Callable, initargs: tuple, what: str,
+             backend: Backend = LOCAL, on_retry: Callable | None = None) -> Iterator:
+    """task(item) for every item on the backend's workers, results in the order they finish (run_parallel or
+    ray_backend.run_ray); on_retry(item, reason): a task started again after its worker died (Ray only)."""
+    if backend.kind == "ray":
+        from binpick.experiments.ray_backend import run_ray
+
+        return run_ray(task, items, workers, initializer, initargs, what, backend.address, on_retry)
+    return run_parallel(task, items, workers, initializer, initargs, what)
 
 
 def run_parallel(task: Callable, items: Iterable, workers: int, initializer: Callable, initargs: tuple,

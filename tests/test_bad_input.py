@@ -345,7 +345,13 @@ def _sweep_spec(text: str):
 
 
 SWEEP = ["sweep", "--scenes", "bin-v0", "--proposers", "oracle", "--out", "{tmp}/o"]
+RAY = ["trials", "--trials", "1", "--out", "{tmp}/o", "--backend", "ray"]
 FILE_CASES = {
+    "ray: nothing listens at the address": ([*RAY, "--address", "127.0.0.9:6399"], "no Ray cluster answers there"),
+    "ray: not an address": ([*RAY, "--address", "nowhere"], "give auto or HOST:PORT"),
+    "ray: auto without a cluster": ([*RAY, "--address", "auto"], "no Ray cluster runs on this machine"),
+    "unknown backend": (["trials", "--backend", "dask", "--out", "{tmp}/o"], "valid: local, ray"),
+    "an address without ray": (["datagen", "--address", "auto", "--out", "{tmp}/o"], "--address is for --backend ray"),
     "sweep: grid key not a scene option": ([*SWEEP, "--grid", "lux=1,2"], "unknown scene option 'lux'"),
     "sweep: grid value out of range": ([*SWEEP, "--grid", "light=1.0,9"], "light must be between 0 and 4"),
     "sweep: empty grid": ([*SWEEP, "--grid", "light="], "--grid light: give values"),

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from binpick.experiments.cli_options import (
     Number,
+    add_backend,
     add_resume,
     add_scene,
     add_seed,
     add_workers,
+    backend_of,
     out_path,
     scene_config_of,
 )
@@ -24,6 +26,7 @@ def add_arguments(p) -> None:
     add_seed(p, "dataset seed")
     out_path(p, "dataset folder (new, or one to --resume)", required=True)
     add_workers(p)
+    add_backend(p)
     p.add_argument("--splits", default="7:1:2", help="train:val:test weights per sequence (default 7:1:2)")
     p.add_argument("--split-mode", default="sequence", help="sequence (default) or object (disjoint part types)")
     p.add_argument("--sequence-length", type=Number(1, MAX_SEQUENCE_LENGTH), default=1,
@@ -42,7 +45,8 @@ def run(args) -> int:
     spec = DatagenSpec(scene=args.scene, scene_config=scene_config_of(args), frames=args.frames, seed=args.seed,
                        sequence_length=args.sequence_length, split_ratios=ratios, split_mode=args.split_mode,
                        float_depth=args.float_depth)
-    report = generate(spec, args.out, workers=args.workers, resume=args.resume, progress=not args.no_progress)
+    report = generate(spec, args.out, workers=args.workers, resume=args.resume, progress=not args.no_progress,
+                      backend=backend_of(args))
     rate = report["frames_per_s"]
     print(f"{report['written']} frames written in {report['seconds']:.1f} s"
           + (f" ({rate:.1f} frames/s, {args.workers} workers)" if rate else ""))

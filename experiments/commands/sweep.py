@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from binpick.experiments.cli_options import Number, add_parts_files, add_resume, add_workers, out_path, pairs
+from binpick.experiments.cli_options import (
+    Number,
+    add_backend,
+    add_parts_files,
+    add_resume,
+    add_workers,
+    backend_of,
+    out_path,
+    pairs,
+)
 from binpick.experiments.limits import MAX_SEED, MAX_TRIALS
 
 NAME = "sweep"
@@ -22,6 +31,7 @@ def add_arguments(p) -> None:
                    "spec's)")
     p.add_argument("--seed", type=Number(0, MAX_SEED), default=None, help="run seed (default 0, or the spec's)")
     add_workers(p)
+    add_backend(p)
     add_parts_files(p)
     out_path(p, "sweep folder", required=True)
     add_resume(p, "sweep")
@@ -61,7 +71,7 @@ def run(args) -> int:
     from binpick.experiments.sweep import run_sweep
 
     summary = run_sweep(spec_of(args), args.out, workers=args.workers, resume=args.resume,
-                        progress=not args.no_progress)
+                        progress=not args.no_progress, backend=backend_of(args))
     print((args.out / "sweep.md").read_text(encoding="utf-8"))
     print(f"sweep in {args.out}/ ({len(summary['cells'])} cells under cells/, sweep.md, sweep.json, tables/*.csv, "
           "sweep.png)")
