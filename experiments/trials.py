@@ -67,9 +67,11 @@ class TrialRunner:
     def __init__(self, spec: TrialSpec, proposer=None) -> None:
         """proposer: the one the run built already (else built here)."""
         self.spec = spec
+        # The proposer first: a plugin's native libraries (a CUDA torch's triton brings its own LLVM) then load
+        # before the renderer's (Mesa's llvmpipe), which they may clash with when loaded after it.
+        self.proposer = proposer if proposer is not None else make_proposer(spec.proposer, **spec.proposer_args)
         self.scene = make_scene(spec.scene_config)
         self.ik = ArmIK(robot=spec.scene_config.robot)
-        self.proposer = proposer if proposer is not None else make_proposer(spec.proposer, **spec.proposer_args)
         estimated = spec.scene_config.camera_pose == "estimated"
         self.calibration_scene = make_scene(spec.scene_config) if estimated else None  # calibrate()'s own
 

@@ -26,6 +26,8 @@ class UltralyticsProposer:
         if not Path(weights).is_file():
             raise ConfigError(f"ultralytics-yolo: weights {weights} is not a file (train one: see "
                               "examples/ultralytics_proposer/README.md)")
+        import torchvision.ops  # noqa: F401  (with a CUDA build of torch this loads triton, and its LLVM, now:
+        # loaded later, after the EGL renderer's Mesa LLVM, it crashes the process)
         from ultralytics import YOLO  # imported when built: `binpick proposers` lists the plugin without it
 
         self.model = YOLO(str(weights), task="detect")
