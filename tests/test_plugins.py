@@ -24,9 +24,12 @@ EXAMPLE = ROOT / "examples" / "my_proposer"
 def installed(tmp_path_factory) -> dict:
     """The example package pip-installed (no network: no build isolation, no dependencies) into its own
     site folder; the environment for binpick processes that see it, as if installed in the venv."""
-    site = tmp_path_factory.mktemp("site")
+    import shutil
+
+    site, source = tmp_path_factory.mktemp("site"), tmp_path_factory.mktemp("src") / "my_proposer"
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
-                    "--target", str(site), str(EXAMPLE)], check=True, capture_output=True, timeout=300)
+                    "--target", str(site), str(source)], check=True, capture_output=True, timeout=300)
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]),
             "MUJOCO_GL": "egl"}
 

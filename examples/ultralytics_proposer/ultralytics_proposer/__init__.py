@@ -26,9 +26,11 @@ class UltralyticsProposer:
         if not Path(weights).is_file():
             raise ConfigError(f"ultralytics-yolo: weights {weights} is not a file (train one: see "
                               "examples/ultralytics_proposer/README.md)")
-        import torchvision.ops  # noqa: F401  (with a CUDA build of torch this loads triton, and its LLVM, now:
-        # loaded later, after the EGL renderer's Mesa LLVM, it crashes the process)
-        from ultralytics import YOLO  # imported when built: `binpick proposers` lists the plugin without it
+        # With a CUDA build of torch, torchvision.ops loads triton and its LLVM: loaded later, after the EGL
+        # renderer's Mesa LLVM, it crashes the process.  Ultralytics is imported when built, so that
+        # `binpick proposers` lists the plugin without it.
+        import torchvision.ops  # noqa: F401
+        from ultralytics import YOLO
 
         self.model = YOLO(str(weights), task="detect")
         self.conf, self.iou, self.imgsz = conf, iou, imgsz
