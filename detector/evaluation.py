@@ -104,6 +104,44 @@ def coco_metrics(gt: dict, detections: list[dict]) -> dict:
     }
 
 
+BOOTSTRAP_DRAWS = 100
+
+
+def bootstrap_intervals(gt: dict, detections: list[dict], draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> dict:
+    """95% percentile-bootstrap intervals over frames of mAP50, mAP50-95 and AP_small: the split's frames
+    drawn again with replacement `draws` times (seeded), each draw evaluated whole (a frame drawn twice
+    counts twice).  Returns metric -> [low, high]; {} with fewer than 2 frames."""
+    images = gt["images"]
+    if len(images) < 2 or draws <= 0:
+        return {}
+    anns_of, dets_of = {}, {}
+    for a in gt["annotations"]:
+        anns_of.setdefault(a["image_id"], []).append(a)
+    for d in detections:
+        dets_of.setdefault(d["image_id"], []).append(d)
+    rng = np.random.default_rng([seed, 0xB007])
+    values = {"map50": [], "map50_95": [], "ap_small": []}
+    for _ in range(draws):
+        pick = rng.integers(0, len(images), len(images))
+        draw_gt = {"images": [], "annotations": [], "categories": gt["categories"]}
+        draw_dets = []
+        for new_id, k in enumerate(pick, start=1):
+            old = images[k]["id"]
+            draw_gt["images"].append({**images[k], "id": new_id})
+            draw_gt["annotations"] += [{**a, "id": len(draw_gt["annotations"]) + j + 1, "image_id": new_id}
+                                       for j, a in enumerate(anns_of.get(old, []))]
+            draw_dets += [{**d, "image_id": new_id} for d in dets_of.get(old, [])]
+        if not draw_gt["annotations"] or not draw_dets:
+            continue
+        ev = _run_coco(draw_gt, draw_dets, [[0, 1e10], [0, 32**2]], ["all", "small"])
+        P, m = ev.eval["precision"], len(ev.params.maxDets) - 1
+        for key, v in (("map50", _ap(P[0, :, :, 0, m])), ("map50_95", _ap(P[:, :, :, 0, m])),
+                       ("ap_small", _ap(P[:, :, :, 1, m]))):
+            if np.isfinite(v):
+                values[key].append(v)
+    return {k: [float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5))] for k, v in values.items() if v}
+
+
 @dataclass
 class Matching:
     """found: ids of the matched truths.  exact: per image, every truth found and no false box.

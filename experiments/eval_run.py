@@ -79,7 +79,9 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
     out.mkdir(parents=True, exist_ok=True)
     c = _collect(proposer, root, ids, image_of, rects_of)
     if c.boxed:
-        metrics = evaluation.coco_metrics(gt, c.detections if hasattr(proposer, "detect") else c.at_threshold)
+        boxes = c.detections if hasattr(proposer, "detect") else c.at_threshold
+        metrics = evaluation.coco_metrics(gt, boxes)
+        metrics["ci95"] = evaluation.bootstrap_intervals(gt, boxes)
         metrics["at_threshold"] = evaluation.operating_point(gt, c.at_threshold)
     else:  # a proposer without boxes (S4's rectangles): no detection metrics, not zeros
         metrics = {k: None for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small", "recall50",
@@ -162,8 +164,13 @@ def _threshold_rows(t: dict | None) -> list[tuple[str, str]]:
 
 
 def format_metrics(m: dict) -> str:
-    rows = [("frames", str(m["frames"])), ("mAP50", _f(m["map50"])), ("mAP50-95", _f(m["map50_95"])),
-            ("AP_small (COCO, < 32^2 px)", _f(m["ap_small"])), ("AP rho < 0.01", _f(m["ap_rho_small"])),
+    def ci(key: str) -> str:
+        lo_hi = (m.get("ci95") or {}).get(key)
+        return _f(m[key]) + (f" ({lo_hi[0]:.3f}-{lo_hi[1]:.3f})" if lo_hi else "")
+
+    rows = [("frames", str(m["frames"])), ("mAP50 (95% CI, bootstrap over frames)", ci("map50")),
+            ("mAP50-95 (95% CI)", ci("map50_95")), ("AP_small (COCO, < 32^2 px; 95% CI)", ci("ap_small")),
+            ("AP rho < 0.01", _f(m["ap_rho_small"])),
             ("recall rho < 0.01 (IoU 0.5)", _f(m["recall_small"])),
             ("Cornell accuracy (30 deg, J > 0.25)", _f(m["cornell_accuracy"])),
             *_threshold_rows(m.get("at_threshold")),

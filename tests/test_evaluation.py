@@ -125,3 +125,26 @@ def test_recall_small_counts_instances_not_classes():
     boxes = [((10, 10, 20, 20), 1), ((100, 100, 20, 20), 1), ((200, 10, 20, 20), 1), ((300, 300, 20, 20), 2)]
     dets = [{"image_id": 1, "category_id": c, "bbox": list(b), "score": 0.9} for b, c in boxes[1:]]
     assert coco_metrics(_gt(boxes), dets)["recall_small"] == pytest.approx(0.75)
+
+
+def _frames(n: int, found: int):
+    """n frames of one 20 px box each; the first `found` frames have it detected, the rest a false box."""
+    gt = {"images": [{"id": k + 1, "width": 640, "height": 480, "file_name": f"{k}.png"} for k in range(n)],
+          "annotations": [{"id": k + 1, "image_id": k + 1, "category_id": 1, "bbox": [10, 10, 20, 20], "area": 400,
+                           "iscrowd": 0} for k in range(n)], "categories": coco_categories()}
+    dets = [{"image_id": k + 1, "category_id": 1, "bbox": [10, 10, 20, 20] if k < found else [300, 300, 20, 20],
+             "score": 0.9 - 0.01 * k} for k in range(n)]
+    return gt, dets
+
+
+def test_bootstrap_intervals_over_frames():
+    from binpick.detector.evaluation import bootstrap_intervals
+
+    gt, dets = _frames(10, 10)
+    assert bootstrap_intervals(gt, dets, draws=20) == {k: [1.0, 1.0] for k in ("map50", "map50_95", "ap_small")}
+    gt, dets = _frames(12, 6)  # half the frames missed: the interval spans the point estimate, seeded
+    point = coco_metrics(gt, dets)["map50"]
+    ci = bootstrap_intervals(gt, dets, draws=60, seed=3)
+    assert ci["map50"][0] < point < ci["map50"][1] and ci["map50"][1] - ci["map50"][0] > 0.1
+    assert bootstrap_intervals(gt, dets, draws=60, seed=3) == ci
+    assert bootstrap_intervals(*_frames(1, 1)) == {}
