@@ -33,6 +33,11 @@ def is_privileged(proposer) -> bool:
     return bool(getattr(proposer, "privileged", False))
 
 
+def declares_privileged(name: str) -> bool:
+    """Whether a proposer's factory declares it privileged (the oracle), without building it."""
+    return bool(getattr(_lookup(name)[1], "privileged", False))
+
+
 def reset_for_trial(proposer, trial_seed: int) -> None:
     """Tell a proposer a new scene begins (its reset() is optional), with a seed of its own stream."""
     if callable(getattr(proposer, "reset", None)):

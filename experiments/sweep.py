@@ -304,8 +304,8 @@ def _plot(spec: SweepSpec, cells: list[dict], path: Path) -> None:
                    for n in names]
             dodge = 0.08 * (k - (len(spec.proposers) - 1) / 2)  # side by side, so no line hides another
             y = [100 * c["success"] for c in own]
-            err = [[100 * (c["success"] - c["success_ci95"][0]) for c in own],
-                   [100 * (c["success_ci95"][1] - c["success"]) for c in own]]
+            err = [[max(0.0, 100 * (c["success"] - c["success_ci95"][0])) for c in own],  # >= 0: rounding
+                   [max(0.0, 100 * (c["success_ci95"][1] - c["success"])) for c in own]]
             ax.errorbar([i + dodge for i in range(len(names))], y, yerr=err, marker="o", capsize=3, label=proposer)
         ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
         ax.set_ylim(-2, 102)

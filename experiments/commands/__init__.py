@@ -7,16 +7,18 @@ from binpick.experiments.commands import (
     datagen,
     evaluate,
     gallery,
+    leaderboard,
     measure,
     proposers,
     render,
     report,
     scene,
     stats,
+    suite,
     sweep,
     train,
     trials,
 )
 
 COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench,
-            proposers, scene, sweep)
+            proposers, scene, sweep, suite, leaderboard)
