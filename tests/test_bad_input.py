@@ -347,6 +347,11 @@ def _sweep_spec(text: str):
 SWEEP = ["sweep", "--scenes", "bin-v0", "--proposers", "oracle", "--out", "{tmp}/o"]
 RAY = ["trials", "--trials", "1", "--out", "{tmp}/o", "--backend", "ray"]
 FILE_CASES = {
+    "suite: unknown version": (["suite", "--version", "v0", "--out", "{tmp}/o"],
+                               "unknown suite version 'v0'; valid: v1"),
+    "suite: missing suite file": (["suite", "--suite-file", "{tmp}/none.toml", "--out", "{tmp}/o"], "none.toml"),
+    "suite: suite file not TOML": (["suite", "--suite-file", "{file}", "--out", "{tmp}/o"], "not TOML"),
+    "leaderboard: not a suite folder": (["leaderboard", "{tmp}/busy", "--out", "{tmp}/o"], "suite.json"),
     "ray: nothing listens at the address": ([*RAY, "--address", "127.0.0.9:6399"], "no Ray cluster answers there"),
     "ray: not an address": ([*RAY, "--address", "nowhere"], "give auto or HOST:PORT"),
     "ray: auto without a cluster": ([*RAY, "--address", "auto"], "no Ray cluster runs on this machine"),
