@@ -69,7 +69,9 @@ def connect(workers: int, address: str | None = None) -> None:
         return
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # Ray would report usage to its makers otherwise
     os.environ.setdefault("RAY_worker_niceness", "0")  # Ray runs workers at nice 15: as the local backend's instead
-    paths = [p for p in sys.path if p and "site-packages" not in p and Path(p).is_dir()]
+    prefixes = tuple(str(Path(p).resolve()) for p in {sys.prefix, sys.base_prefix})
+    paths = [p for p in sys.path if p and Path(p).is_dir() and "site-packages" not in p
+             and not str(Path(p).resolve()).startswith(prefixes)]  # the user's folders, not this Python's own
     env = {"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "RAY_USAGE_STATS_ENABLED": "0",
                         "RAY_worker_niceness": os.environ["RAY_worker_niceness"],
                         "PYTHONPATH": os.pathsep.join(paths)}}  # plugins and parts of the working folder
