@@ -17,7 +17,7 @@ import numpy as np
 
 from binpick.detector.proposer import declares_privileged
 from binpick.experiments import results
-from binpick.experiments.metrics import summarize, wilson_interval
+from binpick.experiments.metrics import wilson_interval
 from binpick.experiments.report import markdown_table
 from binpick.experiments.trials import TrialSpec, run_trials
 from binpick.experiments.workers import LOCAL, Backend
@@ -102,10 +102,10 @@ def run_suite(suite: Suite, proposer: str, out: Path, proposer_args: dict | None
                 if r["trial"] < suite.trials]
         if [r["seed"] for r in sorted(rows, key=lambda r: r["trial"])] != list(suite.scenes[scene][1]):
             raise FileFormatError(f"{run_dir}: its trial seeds are not the suite's; use a new --out folder")
-        s = summarize(rows)
-        record["scenes"][scene] = {"trials": s["trials"], "successes": s["successes"], "success": s["success_rate"],
-                                   "success_ci95": s["success_ci95"], "center_error_mm": s["center_error_mm"]["mean"],
-                                   "detect_ms": s["detect_ms"]["median"], "failures": s["failures"]}
+        record["scenes"][scene] = {"trials": summary["trials"], "successes": summary["successes"],
+                                   "success": summary["success_rate"], "success_ci95": summary["success_ci95"],
+                                   "center_error_mm": summary["center_error_mm"]["mean"],
+                                   "detect_ms": summary["detect_ms"]["median"], "failures": summary["failures"]}
         record.update({k: v for k, v in summary.items() if k.startswith("proposer_")})
     files.write_json_atomic(out / "suite.json", record)
     return record
