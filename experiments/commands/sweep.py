@@ -21,8 +21,8 @@ HELP = "run a grid (scenes x proposers x conditions) of seeded trial runs and ta
 
 
 def add_arguments(p) -> None:
-    p.add_argument("spec", nargs="?", type=Path, help="sweep spec (TOML; experiments/sweeps/ has some), instead of "
-                   "--scenes/--proposers/--grid")
+    p.add_argument("spec", nargs="?", type=Path, help="sweep spec (TOML; the format is in experiments/sweep.py), "
+                   "instead of --scenes/--proposers/--grid")
     p.add_argument("--scenes", help="scene ids, comma-separated")
     p.add_argument("--proposers", help="proposer names, comma-separated (the first is the paired reference)")
     p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
