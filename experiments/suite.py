@@ -25,11 +25,6 @@ from binpick.sim import files
 from binpick.sim.config import SCENES, scene_config
 from binpick.sim.errors import ConfigError, FileFormatError
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
 SCHEMA_VERSION = 1
 SUITES = Path(__file__).resolve().parent / "suites"
 
@@ -58,12 +53,9 @@ def suite_path(version: str) -> Path:
 
 def read_suite(path: Path) -> Suite:
     """A suite file, checked: its schema, its scenes registered, its trial seeds those its run seeds give."""
-    raw = Path(path).read_bytes()
     where = f"suite file {path}"
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{where}: not TOML ({e})") from None
+    raw = files.read_input(path, where)
+    data = files.parse_toml(raw, where)
     if data.get("schema") != SCHEMA_VERSION:
         raise ConfigError(f"{where}: schema {data.get('schema')!r}; this binpick reads schema {SCHEMA_VERSION}")
     trials = data.get("trials")

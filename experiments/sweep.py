@@ -43,11 +43,6 @@ from binpick.sim.config import scene_config
 from binpick.sim.errors import ConfigError
 from binpick.sim.overrides import apply_overrides
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
 SPEC_KEYS = ("scenes", "proposers", "trials", "seed", "grid", "condition", "proposer_options")
 NORMAL = "normal"
 MAX_CELLS = 10_000
@@ -154,12 +149,7 @@ class SweepSpec:
 
 def read_spec(path: Path) -> SweepSpec:
     """A sweep spec file (TOML; the module docstring shows one); errors name the file and the key."""
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ConfigError(f"sweep spec {path}: cannot be read ({e.strerror or e})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"sweep spec {path}: not TOML ({e})") from None
+    data = files.parse_toml(files.read_input(path, f"sweep spec {path}"), f"sweep spec {path}")
     unknown = sorted(set(data) - set(SPEC_KEYS))
     if unknown:
         raise ConfigError(f"sweep spec {path}: unknown key {unknown[0]!r}; valid: {', '.join(SPEC_KEYS)}")

@@ -1,6 +1,6 @@
-"""Files whole or not at all: JSON read with one clear line for a damaged file, files written to a temporary
-file beside them, fsync'ed and renamed, rows appended with one write each (a torn last row is cut off by the
-next read), and the fault hook that fails a chosen write as a full disk would (tests)."""
+"""Files whole or not at all: JSON and the user's TOML read with one clear line for a damaged file, files
+written to a temporary file beside them, fsync'ed and renamed, rows appended with one write each (a torn last
+row is cut off by the next read), and the fault hook that fails a chosen write as a full disk would (tests)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,12 @@ import json
 import os
 from pathlib import Path
 
-from binpick.sim.errors import FileFormatError
+from binpick.sim.errors import ConfigError, FileFormatError
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 
 def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):
@@ -25,6 +30,23 @@ def read_json(path: Path, what: str, expect: type = dict, hint: str = ""):
     if not isinstance(value, expect):
         raise FileFormatError(f"{path} is not {what} (a JSON {expect.__name__} expected){hint}")
     return value
+
+
+def read_input(path: Path, where: str) -> bytes:
+    """The bytes of a file the user gave (a spec, a scene, a parts file), or one line: `where`, then why it
+    cannot be read."""
+    try:
+        return Path(path).read_bytes()
+    except OSError as e:
+        raise ConfigError(f"{where}: cannot be read ({e.strerror or e})") from None
+
+
+def parse_toml(raw: bytes | str, where: str) -> dict:
+    """TOML text (or its UTF-8 bytes) as a dict, or one line: `where`, then what is wrong."""
+    try:
+        return tomllib.loads(raw.decode("utf-8") if isinstance(raw, bytes) else raw)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{where}: not TOML ({e})") from None
 
 
 _write_fault = {"at": 0, "count": 0}  # fault.enospc (tests): which write fails, and how many were made

@@ -30,28 +30,32 @@ from pathlib import Path
 from binpick.sim.catalog import STANDARD_PARTS, register_part_type
 from binpick.sim.classes import register_class
 from binpick.sim.errors import ConfigError
+from binpick.sim.files import parse_toml, read_input
 from binpick.sim.materials import material
 from binpick.sim.mesh_parts import MeshPartSpec, mesh_part
 from binpick.sim.parts import PartType
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
 MESH_KEYS = ("name", "class", "mesh", "units", "material", "density", "grasp_point_mm", "grasp_width_mm", "jaw",
              "pick")
 _LOADED: dict[tuple[str, str], tuple[PartType, ...]] = {}  # (path, digest) -> its part types
+_PARSED: dict[tuple, tuple[bytes, list[dict]]] = {}  # the file's stat -> (its bytes, its [[part]] tables)
+_DIGESTS: dict[tuple, str] = {}  # the stats of the file and its meshes -> digest
 
 
 def digest(path: Path) -> str:
-    """sha256 of a parts file and of every mesh it names (what a recorded run config holds of it)."""
+    """sha256 of a parts file and of every mesh it names (what a recorded run config holds of it); computed
+    again only where a file changed (a config is recorded once per datagen frame)."""
     path = Path(path)
-    h = hashlib.sha256(_read(path))
-    for entry in _entries(path):
-        if "mesh" in entry and isinstance(entry["mesh"], str) and (path.parent / entry["mesh"]).is_file():
-            h.update((path.parent / entry["mesh"]).read_bytes())
-    return h.hexdigest()[:16]
+    raw, entries = _parsed(path)
+    meshes = [path.parent / e["mesh"] for e in entries if isinstance(e.get("mesh"), str)]
+    key = (_stat(path), *(_stat(m) if m.is_file() else None for m in meshes))
+    if key not in _DIGESTS:
+        h = hashlib.sha256(raw)
+        for mesh in meshes:
+            if mesh.is_file():
+                h.update(mesh.read_bytes())
+        _DIGESTS[key] = h.hexdigest()[:16]
+    return _DIGESTS[key]
 
 
 def load_part_file(path: Path) -> tuple[PartType, ...]:
@@ -59,32 +63,35 @@ def load_part_file(path: Path) -> tuple[PartType, ...]:
     path = Path(path).resolve()
     key = (str(path), digest(path))
     if key not in _LOADED:
-        types = tuple(_part(path, k, entry) for k, entry in enumerate(_entries(path)))
+        types = tuple(_part(path, k, entry) for k, entry in enumerate(_parsed(path)[1]))
         for pt in types:
             register_part_type(pt)
         _LOADED[key] = types
     return _LOADED[key]
 
 
-def _read(path: Path) -> bytes:
+def _stat(path: Path) -> tuple:
     try:
-        return path.read_bytes()
+        st = path.stat()
     except OSError as e:
         raise ConfigError(f"parts file {path}: cannot be read ({e.strerror or e})") from None
+    return str(path), st.st_mtime_ns, st.st_size
 
 
-def _entries(path: Path) -> list[dict]:
-    try:
-        data = tomllib.loads(_read(path).decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"parts file {path}: not TOML ({e})") from None
-    unknown = sorted(set(data) - {"part"})
-    if unknown:
-        raise ConfigError(f"parts file {path}: unknown key {unknown[0]!r}; valid: part (as [[part]] tables)")
-    parts = data.get("part", [])
-    if not isinstance(parts, list) or not parts or not all(isinstance(p, dict) for p in parts):
-        raise ConfigError(f"parts file {path}: declare each part in a [[part]] table (none found)")
-    return parts
+def _parsed(path: Path) -> tuple[bytes, list[dict]]:
+    """The file's bytes and its [[part]] tables, read and checked once per version of the file."""
+    key = _stat(path)
+    if key not in _PARSED:
+        raw = read_input(path, f"parts file {path}")
+        data = parse_toml(raw, f"parts file {path}")
+        unknown = sorted(set(data) - {"part"})
+        if unknown:
+            raise ConfigError(f"parts file {path}: unknown key {unknown[0]!r}; valid: part (as [[part]] tables)")
+        parts = data.get("part", [])
+        if not isinstance(parts, list) or not parts or not all(isinstance(p, dict) for p in parts):
+            raise ConfigError(f"parts file {path}: declare each part in a [[part]] table (none found)")
+        _PARSED[key] = (raw, parts)
+    return _PARSED[key]
 
 
 def _part(path: Path, index: int, entry: dict) -> PartType:

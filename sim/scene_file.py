@@ -16,11 +16,7 @@ from pathlib import Path
 
 from binpick.sim.config import SCENES, FaultConfig, SceneConfig, SensorConfig, sensor_preset
 from binpick.sim.errors import ConfigError
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
+from binpick.sim.files import parse_toml, read_input
 
 SUFFIX = ".toml"
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -46,21 +42,15 @@ def to_toml(scene_id: str, config: SceneConfig) -> str:
 
 def read_scene_file(path: Path) -> tuple[str, SceneConfig]:
     """(scene id, config) of a scene file; ConfigError naming the file and the key where it is wrong."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"scene file {path}: cannot be read ({getattr(e, 'strerror', None) or e})") from None
-    return parse_scene(text, str(path), default_id=Path(path).stem, folder=Path(path).resolve().parent)
+    raw = read_input(path, f"scene file {path}")
+    return parse_scene(raw, str(path), default_id=Path(path).stem, folder=Path(path).resolve().parent)
 
 
-def parse_scene(text: str, where: str, default_id: str = "scene",
+def parse_scene(text: str | bytes, where: str, default_id: str = "scene",
                 folder: Path | None = None) -> tuple[str, SceneConfig]:
     """(scene id, config) of a scene file's text; `where` names it in errors, `folder` is where its relative
     part_files lie (default: the working folder)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"scene file {where}: not TOML ({e})") from None
+    data = parse_toml(text, f"scene file {where}")
     if isinstance(data.get("part_files"), list):
         data["part_files"] = [str((folder or Path.cwd()) / p) if isinstance(p, str) else p for p in data["part_files"]]
     scene_id = data.pop("id", default_id)
