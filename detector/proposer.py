@@ -143,10 +143,11 @@ def _lookup(name: str) -> tuple[_Registered, Callable[..., Proposer]]:
     return registered, load_target(registered.target, where)
 
 
-def check_proposer(name: str, kwargs: dict) -> None:
+def check_proposer(name: str, kwargs: dict) -> tuple[Callable[..., Proposer], dict]:
     """That `name` is a proposer (built-in, installed or MODULE:FACTORY) that takes these options, without
     building it (no weights are loaded; a plugin's module is imported); the error names the valid names or
-    options.  The values are checked when the proposer is built."""
+    options.  The values are checked when the proposer is built.  Returns (factory, its keyword arguments:
+    the options with those the name fixes and the defaults it brings)."""
     if "privileged" in kwargs:
         raise ConfigError("privileged is not a proposer option: only the oracle receives ground truth, and it "
                           "declares so itself")
@@ -155,7 +156,7 @@ def check_proposer(name: str, kwargs: dict) -> None:
     try:
         signature = inspect.signature(factory)
     except (TypeError, ValueError):  # a callable without a signature Python can read: checked when built
-        return
+        return factory, options
     try:
         signature.bind(**options)
     except TypeError:
@@ -163,6 +164,7 @@ def check_proposer(name: str, kwargs: dict) -> None:
         unknown = sorted(set(kwargs) - set(signature.parameters))
         raise ConfigError(f"proposer {name} has no option {unknown[0] if unknown else sorted(kwargs)!r}; valid: "
                           f"{', '.join(valid) or 'none'}") from None
+    return factory, options
 
 
 def describe(proposer: Proposer) -> dict:
@@ -177,9 +179,8 @@ def make_proposer(name: str, **options) -> Proposer:
     """Build any proposer by name: a built-in one, one an installed package registers, or a plugin's
     MODULE:FACTORY (so a plugin may wrap a built-in proposer).  options: the proposer's keyword arguments.
     The error names the valid names or options, or what the built object lacks."""
-    check_proposer(name, options)
-    registered, factory = _lookup(name)
-    proposer = factory(**registered.options(options))
+    factory, arguments = check_proposer(name, options)
+    proposer = factory(**arguments)
     if not callable(getattr(proposer, "propose", None)):
         raise ConfigError(f"proposer {name!r}: its factory returned a {type(proposer).__name__}, which has no "
                           "propose() method (docs/proposer-api.md)")

@@ -83,6 +83,11 @@ def unique_trials(rows: list[dict]) -> list[dict]:
     return [seen[k] for k in sorted(seen)]
 
 
+def run_trial_rows(path: Path, trials: int) -> list[dict]:
+    """The rows of trials 0..trials-1 in a rows file, each trial once, by index (what a summary counts)."""
+    return [r for r in unique_trials(trial_rows(path)) if r["trial"] < trials]
+
+
 @contextlib.contextmanager
 def claimed(out: Path, config: dict, resume: bool, what: str, wrote=lambda: False):
     """claim_run_folder for the duration of a run: where this run made the claim and fails before writing

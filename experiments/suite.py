@@ -90,9 +90,8 @@ def run_suite(suite: Suite, proposer: str, out: Path, proposer_args: dict | None
         run_dir = out / scene
         summary = run_trials(spec, suite.trials, run_dir, workers=workers, progress=progress, backend=backend,
                              resume=resume or (run_dir / "config.json").exists())
-        rows = [r for r in results.unique_trials(results.trial_rows(run_dir / "attempts.jsonl"))
-                if r["trial"] < suite.trials]
-        if [r["seed"] for r in sorted(rows, key=lambda r: r["trial"])] != list(suite.scenes[scene][1]):
+        rows = results.run_trial_rows(run_dir / "attempts.jsonl", suite.trials)
+        if [r["seed"] for r in rows] != list(suite.scenes[scene][1]):
             raise FileFormatError(f"{run_dir}: its trial seeds are not the suite's; use a new --out folder")
         record["scenes"][scene] = {"trials": summary["trials"], "successes": summary["successes"],
                                    "success": summary["success_rate"], "success_ci95": summary["success_ci95"],

@@ -188,8 +188,8 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int = 1, resume: bool = False
         if progress:
             from tqdm import tqdm
 
-            done = sum(len(results.unique_trials(results.trial_rows(p))) for p in rows_of)
-            bar = tqdm(total=len(cells) * spec.trials, initial=min(done, len(cells) * spec.trials),
+            done = sum(len(results.run_trial_rows(p, spec.trials)) for p in rows_of)
+            bar = tqdm(total=len(cells) * spec.trials, initial=done,
                        desc=f"sweep {len(cells)} cells", unit="trial")
         try:
             for scene, proposer, condition, trial_spec, run_dir in cells:
@@ -203,15 +203,11 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int = 1, resume: bool = False
         return write_tables(spec, out)
 
 
-def _cell_rows(run_dir: Path, trials: int) -> list[dict]:
-    return [r for r in results.unique_trials(results.trial_rows(run_dir / "attempts.jsonl")) if r["trial"] < trials]
-
-
 def write_tables(spec: SweepSpec, out: Path) -> dict:
     """sweep.json, sweep.md, tables/METRIC.csv and sweep.png from the cells' rows."""
     cells = []
     for scene, proposer, condition, _, run_dir in spec.cells(out):
-        rows = _cell_rows(run_dir, spec.trials)
+        rows = results.run_trial_rows(run_dir / "attempts.jsonl", spec.trials)
         s = summarize(rows)
         cells.append({"scene": scene, "proposer": proposer, "condition": condition.name, "trials": s["trials"],
                       "success": s["success_rate"], "success_ci95": s["success_ci95"],
@@ -219,10 +215,9 @@ def write_tables(spec: SweepSpec, out: Path) -> dict:
                       "rows": rows})
     pairs = []
     reference = spec.proposers[0]
+    cell = _by_cell(cells)
     for scene, condition, proposer in itertools.product(spec.scenes, spec.conditions, spec.proposers[1:]):
-        a = next(c for c in cells if (c["scene"], c["proposer"], c["condition"]) == (scene, proposer, condition.name))
-        b = next(c for c in cells if (c["scene"], c["proposer"], c["condition"]) == (scene, reference,
-                                                                                      condition.name))
+        a, b = cell[scene, proposer, condition.name], cell[scene, reference, condition.name]
         if a["rows"] and b["rows"]:
             pairs.append({"scene": scene, "condition": condition.name, "a": proposer, "b": reference,
                           **paired_comparison(a["rows"], b["rows"])})
@@ -235,6 +230,11 @@ def write_tables(spec: SweepSpec, out: Path) -> dict:
         files.write_text_atomic(out / "tables" / f"{metric}.csv", _csv(spec, summary["cells"], metric))
     _plot(spec, summary["cells"], out / "sweep.png")
     return summary
+
+
+def _by_cell(cells: list[dict]) -> dict[tuple[str, str, str], dict]:
+    """The cells by (scene, proposer, condition name)."""
+    return {(c["scene"], c["proposer"], c["condition"]): c for c in cells}
 
 
 def _value(cell: dict, metric: str) -> str:
@@ -251,10 +251,10 @@ def _markdown(spec: SweepSpec, summary: dict) -> str:
     names = [c.name for c in spec.conditions]
     lines = [f"# binpick sweep: {len(summary['cells'])} cells, {spec.trials} trials each (seed {spec.seed}, the same "
              "trial seeds in every cell)", ""]
+    cell = _by_cell(summary["cells"])
     for scene in spec.scenes:
         for metric, title in METRICS.items():
-            rows = [[p, *(_value(next(c for c in summary["cells"] if (c["scene"], c["proposer"], c["condition"])
-                                      == (scene, p, n)), metric) for n in names)] for p in spec.proposers]
+            rows = [[p, *(_value(cell[scene, p, n], metric) for n in names)] for p in spec.proposers]
             lines += [f"## {scene}: {title}", "", markdown_table(["proposer", *names], rows)]
         own = [p for p in summary["pairs"] if p["scene"] == scene]
         if own:
@@ -269,11 +269,11 @@ def _markdown(spec: SweepSpec, summary: dict) -> str:
 def _csv(spec: SweepSpec, cells: list[dict], metric: str) -> str:
     names = [c.name for c in spec.conditions]
     out = ["scene,proposer," + ",".join(f'"{n}"' for n in names)]
+    cell = _by_cell(cells)
     for scene, proposer in itertools.product(spec.scenes, spec.proposers):
         values = []
         for n in names:
-            cell = next(c for c in cells if (c["scene"], c["proposer"], c["condition"]) == (scene, proposer, n))
-            v = cell[metric]
+            v = cell[scene, proposer, n][metric]
             values.append("" if v is None or v != v else f"{v:.6g}")
         out.append(f"{scene},{proposer}," + ",".join(values))
     return "\n".join(out) + "\n"
@@ -288,10 +288,10 @@ def _plot(spec: SweepSpec, cells: list[dict], path: Path) -> None:
     names = [c.name for c in spec.conditions]
     fig, axes = plt.subplots(1, len(spec.scenes), figsize=(max(5.0, 1.1 * len(names) + 3) * len(spec.scenes), 4.2),
                              squeeze=False)
+    cell = _by_cell(cells)
     for ax, scene in zip(axes[0], spec.scenes, strict=True):
         for k, proposer in enumerate(spec.proposers):
-            own = [next(c for c in cells if (c["scene"], c["proposer"], c["condition"]) == (scene, proposer, n))
-                   for n in names]
+            own = [cell[scene, proposer, n] for n in names]
             dodge = 0.08 * (k - (len(spec.proposers) - 1) / 2)  # side by side, so no line hides another
             y = [100 * c["success"] for c in own]
             err = [[max(0.0, 100 * (c["success"] - c["success_ci95"][0])) for c in own],  # >= 0: rounding

@@ -29,7 +29,6 @@ from binpick.experiments.overlap import warn_overlap
 from binpick.experiments.video import TrialVideo
 from binpick.experiments.workers import LOCAL, Backend, parallel
 from binpick.sim import files
-from binpick.sim.catalog import part_type
 from binpick.sim.cells import make_workcell
 from binpick.sim.config import SceneConfig, scene_key
 from binpick.sim.errors import SimulationInvalid
@@ -206,42 +205,41 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
 def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress: bool, video: int,
                 on_row=None, backend: Backend = LOCAL) -> dict:
     video_dir = out / "videos" if video > 0 else None
-    done = {r["trial"] for r in results.trial_rows(out / "attempts.jsonl")}
+    rows_path = out / "attempts.jsonl"
+    done = {r["trial"] for r in results.trial_rows(rows_path)}
     proposer = make_proposer(spec.proposer, **spec.proposer_args)  # the run's one (workers build their own)
-    check_tool(proposer, spec.proposer, part_type(spec.scene_config.part_types[0]).tool)
+    check_tool(proposer, spec.proposer, spec.scene_config.tool)
     warn_overlap(spec.proposer, proposer,
                  {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]
-    rows_path = out / "attempts.jsonl"
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=trials, initial=trials - len(todo), desc=f"{spec.scene} / {spec.proposer}", unit="trial")
+
+    def record(row: dict) -> None:
+        files.append_row(rows_path, row)
+        if bar:
+            bar.update(1)
+        if on_row:
+            on_row(row)
+
+    def retried(trial: int, reason: str) -> None:
+        files.append_row(out / "retries.jsonl", {"trial": trial, "reason": reason, "time": time.time()})
+
     try:
         if workers <= 1 and backend.in_process:
             runner = TrialRunner(spec, proposer)
             try:
                 for i in todo:
-                    row = runner.run(i, _video_path(video_dir, video, i))
-                    files.append_row(rows_path, row)
-                    if bar:
-                        bar.update(1)
-                    if on_row:
-                        on_row(row)
+                    record(runner.run(i, _video_path(video_dir, video, i)))
             finally:
                 runner.close()
         elif todo:
-            def retried(trial: int, reason: str) -> None:
-                files.append_row(out / "retries.jsonl", {"trial": trial, "reason": reason, "time": time.time()})
-
             for row in parallel(_run_in_worker, todo, workers, _init_worker, (spec, video_dir, video), "trial",
                                 backend, retried):
-                files.append_row(rows_path, row)
-                if bar:
-                    bar.update(1)
-                if on_row:
-                    on_row(row)
+                record(row)
     finally:
         if bar:
             bar.close()
@@ -249,7 +247,7 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
 
 
 def write_summary(out: Path, spec: TrialSpec, trials: int, proposer_description: dict) -> dict:
-    rows = [r for r in results.unique_trials(results.trial_rows(out / "attempts.jsonl")) if r["trial"] < trials]
+    rows = results.run_trial_rows(out / "attempts.jsonl", trials)
     summary = summarize(rows)
     summary.update(scene=spec.scene, proposer=spec.proposer, seed=spec.seed, **proposer_description)
     files.write_json_atomic(out / "summary.json", summary)

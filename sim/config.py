@@ -274,6 +274,11 @@ class SceneConfig:
         self.__dict__.update(state)
         self._load_part_files()
 
+    @property
+    def tool(self) -> str:
+        """The scene's one tool: its part types' (the config checks they agree)."""
+        return CATALOG[self.part_types[0]].tool
+
     def replace(self, **changes) -> SceneConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)

@@ -155,10 +155,12 @@ def mesh_part(spec: MeshPartSpec, density_of_material: float) -> PartType:
     length, width = hi[0] - lo[0], hi[1] - lo[1]
     jaw = spec.jaw or ("free" if length / max(width, 1e-9) < ROUND_FOOTPRINT else "across")
     grasp_point = spec.grasp_point or (float(com[0]), float(com[1]), float((lo[2] + hi[2]) / 2))
-    grasp_width = spec.grasp_width or float(width if jaw != "along" else length)
-    if jaw == "free":
-        grasp_width = spec.grasp_width or float(np.hypot(*(mesh.convex_hull.vertices[:, :2]
-                                                           - grasp_point[:2]).T).max() * 2)
+    if spec.grasp_width:
+        grasp_width = spec.grasp_width
+    elif jaw == "free":  # any direction: the circle about the grasp point that holds the footprint
+        grasp_width = float(np.hypot(*(mesh.convex_hull.vertices[:, :2] - grasp_point[:2]).T).max() * 2)
+    else:
+        grasp_width = float(width if jaw == "across" else length)
     pieces = tuple(_hull(v) for v in convex_pieces(mesh))
     return PartType(name=spec.name, standard=f"mesh {spec.path.name}", class_name=spec.class_name,
                     primitives=pieces, rest="flat", jaw=jaw, grasp_point=grasp_point, grasp_width=grasp_width,

@@ -134,11 +134,11 @@ def _standard_part(where: str, entry: dict) -> PartType:
     build = STANDARD_PARTS.get(entry["standard"])
     if build is None:
         raise ConfigError(f"{where}: standard {entry['standard']!r} is unknown; valid: {', '.join(STANDARD_PARTS)}")
-    params = [p for p in inspect.signature(build).parameters if p != "name"]
+    parameters = {p: param for p, param in inspect.signature(build).parameters.items() if p != "name"}
+    params = list(parameters)
     options = {k: v for k, v in entry.items() if k not in ("name", "standard", "class")}
     unknown = sorted(set(options) - set(params))
-    missing = [p for p, param in inspect.signature(build).parameters.items()
-               if p != "name" and param.default is inspect.Parameter.empty and p not in options]
+    missing = [p for p, param in parameters.items() if param.default is inspect.Parameter.empty and p not in options]
     if unknown or missing:
         raise ConfigError(f"{where}: {'unknown key ' + repr(unknown[0]) if unknown else 'missing ' + missing[0]}; "
                           f"{entry['standard']} takes {', '.join(params)}, class")

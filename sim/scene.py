@@ -13,7 +13,6 @@ import mujoco
 import numpy as np
 
 from binpick.sim import robot, spec_build
-from binpick.sim.catalog import part_type
 from binpick.sim.cells import make_workcell
 from binpick.sim.cells.base import TOP_CAMERA
 from binpick.sim.config import SceneConfig
@@ -66,7 +65,7 @@ class Scene:
         self.given_start_qpos = None if start_qpos is None else np.array(start_qpos, dtype=float)
         self.cell = make_workcell(config)
         self.camera = WRIST_CAMERA if config.camera_mount == "wrist" else TOP_CAMERA
-        self.tool = part_type(config.part_types[0]).tool  # one tool per scene (the config checks it)
+        self.tool = config.tool
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
         self.parts: list[PartInstance] = []
