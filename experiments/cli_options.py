@@ -61,6 +61,11 @@ def add_scene(p: argparse.ArgumentParser, with_set: bool = True) -> None:
         add_parts_files(p)
 
 
+def part_files_of(args) -> tuple[str, ...]:
+    """The --parts files, as absolute paths (worker processes and recorded configs name them so)."""
+    return tuple(str(Path(f).resolve()) for f in getattr(args, "part_files", []))
+
+
 def add_parts_files(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parts", dest="part_files", action="append", default=[], type=Path, metavar="FILE",
                    help="parts file (TOML: mesh and standard parts) whose types --set part_types=... may name "
@@ -132,7 +137,7 @@ def scene_config_of(args):
     from binpick.sim.overrides import apply_overrides
 
     base = args.scene.config if getattr(args.scene, "config", None) is not None else scene_config(args.scene)
-    files = tuple(str(Path(f).resolve()) for f in getattr(args, "part_files", []))
+    files = part_files_of(args)
     if files:  # loaded first: --set part_types may name their types
         base = base.replace(part_files=(*base.part_files, *(f for f in files if f not in base.part_files)))
     return apply_overrides(base, pairs(args.sets, "--set"))

@@ -85,19 +85,14 @@ def connect(workers: int, address: str | None = None) -> None:
 
 
 class _Worker:
-    """One Ray actor: initializer(*initargs) at its start; a failure there is raised by its first task
-    (as the local backend does), so a worker that cannot start ends the run with its reason."""
+    """One Ray actor: initializer(*initargs) at its start, then task(item) per call.  The initializers keep a
+    failure and raise it from their first task (experiments/workers.py), so a worker that cannot start ends
+    the run with its reason, as on the local backend."""
 
     def __init__(self, initializer: Callable, initargs: tuple) -> None:
-        self.error = None
-        try:
-            initializer(*initargs)
-        except BaseException as e:
-            self.error = e
+        initializer(*initargs)
 
     def run(self, task: Callable, item):
-        if self.error is not None:
-            raise self.error
         return task(item)
 
 

@@ -41,7 +41,7 @@ class Backend:
 
     @property
     def in_process(self) -> bool:
-        """Whether one worker runs in this process (local, one worker)."""
+        """Whether a run of one worker may run it in this process (local; Ray always runs actors)."""
         return self.kind == "local"
 
 

@@ -190,8 +190,8 @@ class SceneConfig:
     calibration each trial (controllers/calibration.py).  light: key-light intensity, 1.0 = nominal.  width,
     height: image size, px.  fovy: vertical field of view, degrees.  camera_height: fixed camera above the
     parts' surface, m.  quality: shadows and 4x multisampling (slower).  timestep: physics step, s.  settle_s:
-    longest settling time, s.  tray_size: inner size of the tray (or
-    table area) holding the parts, m.  sensor, randomize, fault: see their classes.
+    longest settling time, s.  tray_size: inner size of the tray (or table area) holding the parts, m.  sensor,
+    randomize, fault: see their classes.
     """
 
     workcell: str = "tray"

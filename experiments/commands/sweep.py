@@ -13,6 +13,7 @@ from binpick.experiments.cli_options import (
     backend_of,
     out_path,
     pairs,
+    part_files_of,
 )
 from binpick.experiments.limits import MAX_SEED, MAX_TRIALS
 
@@ -61,7 +62,7 @@ def spec_of(args):
         spec = SweepSpec(scenes=tuple(s for s in args.scenes.split(",") if s),
                          proposers=tuple(s for s in args.proposers.split(",") if s), conditions=grid_conditions(grid))
     changes = {k: v for k, v in (("trials", args.trials), ("seed", args.seed)) if v is not None}
-    files = tuple(str(Path(f).resolve()) for f in args.part_files)
+    files = part_files_of(args)
     if files:
         changes["part_files"] = files
     return dataclasses.replace(spec, **changes) if changes else spec
