@@ -102,5 +102,6 @@ def act(scene, executor: GraspExecutor, perception: Perception, row: TrialRow, e
     row.lifted_instances = attempt.lifted_instances
     row.phase_s = {k: round(v, 4) for k, v in attempt.phase_s.items()}
     row.grip_width_m = attempt.grip_width_m
+    row.tilt_deg = attempt.tilt_deg
     row.sim_s = float(sum(attempt.phase_s.values()))
     return row

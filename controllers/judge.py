@@ -98,6 +98,7 @@ class Attempt:
     lifted_instances: list[int] = field(default_factory=list)
     phase_s: dict[str, float] = field(default_factory=dict)
     grip_width_m: float | None = None
+    tilt_deg: float | None = None
 
 
 # ---- the rules ----------------------------------------------------------------------------
@@ -161,7 +162,8 @@ class TrialRow:
 
     Distances: px in the image, mm in the world; times: s.  candidate: the executed candidate (u, v px,
     angle rad, width_px, score).  draws: every randomized draw of the scene (light level and direction,
-    camera jitter, part colours, sensor seed).  phase_s: simulated seconds per phase.
+    camera jitter, part colours, sensor seed).  phase_s: simulated seconds per phase.  tilt_deg: the executed
+    approach's tilt from straight down, degrees (None: straight down).
     """
 
     trial: int | None = None
@@ -191,6 +193,7 @@ class TrialRow:
     lifted_instances: list[int] = field(default_factory=list)
     phase_s: dict[str, float] = field(default_factory=dict)
     grip_width_m: float | None = None
+    tilt_deg: float | None = None
     calibration: dict | None = None
     draws: dict = field(default_factory=dict)
 

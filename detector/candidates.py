@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from binpick.sim.errors import ConfigError
+from binpick.sim.poses import MAX_TILT_DEG, tilt_deg
 
 TOOLS = ("fingers", "suction")
 DETECTION_FLOOR = 0.001  # detections for mAP: every box scored above this ...
@@ -38,6 +39,9 @@ class GraspCandidate:
         depth), m; None: the lifting reads it off the frame.
     rect: (4, 2) corners of the predicted grasp rectangle px (S4), first edge along the jaw; None
         for proposers that predict none (evaluation then draws the rectangle the executor performs).
+    approach: (3,) world direction the fingers come in along (tool z, towards the part), at most
+        MAX_TILT_DEG from straight down; None: straight down.  The jaw is `angle`'s horizontal axis made
+        orthogonal to it.
     """
 
     u: float
@@ -53,8 +57,18 @@ class GraspCandidate:
     depth_m: float | None = None
     rect: np.ndarray | None = field(default=None, repr=False, compare=False)
     mask: np.ndarray | None = field(default=None, repr=False, compare=False)
+    approach: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.approach is not None:
+            a = np.asarray(self.approach, dtype=float)
+            if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 0:
+                raise ConfigError(f"grasp candidate approach must be a finite non-zero (3,) direction, got "
+                                  f"{self.approach}")
+            tilt = tilt_deg(a)
+            if tilt > MAX_TILT_DEG + 1e-6:
+                raise ConfigError(f"grasp candidate approach is {tilt:.1f} degrees from straight down; at most "
+                                  f"{MAX_TILT_DEG:g}")
         if not (np.isfinite(self.u) and np.isfinite(self.v) and np.isfinite(self.angle)):
             raise ConfigError(f"grasp candidate has a non-finite centre or angle: {self.u}, {self.v}, {self.angle}")
         if not self.width_px > 0:

@@ -19,13 +19,17 @@ TOP_QUANTILE = 97.5  # percent: a column's top is this quantile of its heights, 
 
 
 def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: float, outer: float,
-                across: float) -> tuple[float, float]:
+                across: float, approach: np.ndarray | None = None) -> tuple[float, float]:
     """Highest world z seen inside each of the two finger columns (-inf where none is seen): the
     TOP_QUANTILE of the heights there, so that depth noise does not lift the fingers off the floor.
 
     centre: (3,) grasp centre, world m.  jaw: (3,) horizontal unit jaw axis.  Each column
-    spans [inner, outer] m from the centre along +-jaw and +-across/2 m across it.
+    spans [inner, outer] m from the centre along +-jaw and +-across/2 m across it.  approach: (3,) unit
+    direction the fingers come in along (None: straight down); a tilted column is swept along it, `jaw` is
+    then orthogonal to it, and its "heights" are positions along -approach (world m, as z is for straight down).
     """
+    if approach is not None:
+        return _tilted_column_tops(frame, centre, jaw, inner, outer, across, np.asarray(approach, dtype=float))
     side_axis = np.cross([0.0, 0.0, 1.0], jaw)
     H, W = frame.shape
     tops = []
@@ -49,4 +53,32 @@ def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: 
         side = rel @ side_axis[:2]
         inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
         tops.append(float(np.percentile(pts[inside, 2], TOP_QUANTILE)) if inside.any() else -np.inf)
+    return tops[0], tops[1]
+
+
+def _tilted_column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: float, outer: float,
+                        across: float, approach: np.ndarray) -> tuple[float, float]:
+    up = -approach
+    side_axis = np.cross(up, jaw)
+    H, W = frame.shape
+    tops = []
+    for sign in (1.0, -1.0):
+        corners = np.array([centre + sign * a * jaw + b * side_axis
+                            for a in (inner, outer) for b in (-across / 2, across / 2)])
+        corners = np.vstack([corners, corners + COLUMN_HEIGHT * up])
+        uv, _ = project(corners, frame.K, frame.T_world_camera)
+        u0, v0 = np.floor(uv.min(axis=0)).astype(int)
+        u1, v1 = np.ceil(uv.max(axis=0)).astype(int)
+        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, W - 1), min(v1, H - 1)
+        if u1 < u0 or v1 < v0:
+            tops.append(-np.inf)
+            continue
+        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+        depth = frame.depth[v0:v1 + 1, u0:u1 + 1].ravel()
+        ok = np.isfinite(depth) & (depth > 0)
+        pts = backproject(np.column_stack([uu.ravel(), vv.ravel()])[ok], depth[ok], frame.K, frame.T_world_camera)
+        rel = pts - centre
+        along, side = sign * rel @ jaw, rel @ side_axis
+        inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
+        tops.append(float(np.percentile(pts[inside] @ up, TOP_QUANTILE)) if inside.any() else -np.inf)
     return tops[0], tops[1]

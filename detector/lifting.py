@@ -19,7 +19,7 @@ from binpick.detector.footprint import column_tops
 from binpick.sim.camera import backproject, horizontal_axis
 from binpick.sim.errors import ConfigError, NoDepthError
 from binpick.sim.observation import Observation
-from binpick.sim.poses import tool_down_pose
+from binpick.sim.poses import limit_tilt, tilt_deg, tool_down_pose, tool_pose
 from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 
@@ -71,7 +71,9 @@ def centre_depth(depth: np.ndarray, u: float, v: float) -> float:
 
 def lift(candidate: GraspCandidate, frame: Observation, config: LiftConfig = LiftConfig(),
          tool: str = "fingers") -> GraspPose:
-    """GraspPose for a candidate; raises NoDepthError where the depth gives nothing to grasp."""
+    """GraspPose for a candidate; raises NoDepthError where the depth gives nothing to grasp.  A candidate's
+    approach is taken no further from straight down than the observation's max_tilt_deg (a flat cell's 0:
+    straight down)."""
     if tool == "suction":
         return lift_suction(candidate, frame)
     # A 5x5 median, as camera software filters depth: the highest of a few hundred raw noisy readings under
@@ -84,6 +86,9 @@ def lift(candidate: GraspCandidate, frame: Observation, config: LiftConfig = Lif
     jaw = horizontal_axis(c, candidate.angle, depth_c, frame.K, frame.T_world_camera)
     f = frame.K[0, 0]
     width_m = candidate.width_px * depth_c / f
+    if candidate.approach is not None and frame.max_tilt_deg > 0 and tilt_deg(candidate.approach) > 0:
+        approach = limit_tilt(candidate.approach, frame.max_tilt_deg)  # no further than the cell allows
+        return _lift_tilted(centre, jaw, approach, width_m, frame, config)
     # Each pad lands on the highest surface in its column (perspective-correct, from depth).
     inner = width_m / 2 + config.opening_margin
     tops = column_tops(frame, centre, jaw, inner, inner + config.pad_size[0], config.pad_size[1])
@@ -95,3 +100,22 @@ def lift(candidate: GraspCandidate, frame: Observation, config: LiftConfig = Lif
     yaw = float(np.arctan2(jaw[1], jaw[0]))
     return GraspPose(T_world_grasp=tool_down_pose(position, yaw), width_m=float(width_m), tool="fingers")
 
+
+
+def _lift_tilted(centre: np.ndarray, jaw: np.ndarray, approach: np.ndarray, width_m: float, frame: Observation,
+                 config: LiftConfig) -> GraspPose:
+    """The fingers come in along `approach` (unit, world): the pads land on the highest surface along it in
+    their tilted columns (plus the clearance), no deeper than max_grasp_depth below the centre along it."""
+    approach = approach / np.linalg.norm(approach)
+    jaw = jaw - (jaw @ approach) * approach
+    jaw /= np.linalg.norm(jaw)
+    inner = width_m / 2 + config.opening_margin
+    tops = column_tops(frame, centre, jaw, inner, inner + config.pad_size[0], config.pad_size[1], approach=approach)
+    up = -approach
+    centre_h = float(centre @ up)
+    support = max(tops)
+    if not np.isfinite(support):
+        support = centre_h - config.max_grasp_depth
+    tip_h = max(support + config.tip_clearance, centre_h - config.max_grasp_depth)
+    position = centre + (tip_h - centre_h) * up
+    return GraspPose(T_world_grasp=tool_pose(position, approach, jaw), width_m=float(width_m), tool="fingers")

@@ -6,9 +6,11 @@ the observation like everyone else's, so calibration error reaches it too.
 
 Graspable = well visible (little occlusion: a part on top of a pile is unoccluded), with
 both finger footprints free of other parts and of anything standing higher than the
-part (tray walls).  Ties are broken by a small seeded random term, so that over many
-trials every part type gets picked.  `noise_px` adds Gaussian pixel noise to the
-centre for sensitivity studies.
+part (tray walls), and the palm's footprint free of anything the palm would meet (a deep bin's walls).
+Where the cell allows tilted approaches (Observation.max_tilt_deg), each part is approached as its
+pose asks (part_approach), and its footprints are checked along that approach.  Ties are broken by a
+small seeded random term, so that over many trials every part type gets picked.  `noise_px` adds Gaussian
+pixel noise to the centre for sensitivity studies.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from binpick.detector.candidates import GraspCandidate
 from binpick.detector.footprint import column_tops
@@ -23,6 +26,7 @@ from binpick.sim.camera import horizontal_axis
 from binpick.sim.errors import ConfigError
 from binpick.sim.labels import PartLabel
 from binpick.sim.observation import Observation, Truth
+from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
 from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 FREE_JAW_ANGLES = np.linspace(0.0, np.pi, 12, endpoint=False)
@@ -31,6 +35,30 @@ FINGER_M = (0.010, PAD_SIZE_M[1])  # one finger's extent (along the jaw, across 
 FINGER_SLACK_M = 0.003  # clearance kept around each finger, m
 TALLER_M = 0.004  # a finger column holding anything this much above the grasp centre is blocked
 TIE_BREAK = 0.05
+PALM_M = (0.065, 0.05)  # the palm's half-length along the jaw and its width across, with 10 mm slack, m
+PALM_ABOVE_TIP_M = 0.05  # the palm's underside stands this far above the fingertips (the MJCF's fingers), m
+
+
+TILT_MIN_DEG = 3.0  # a part lying this close to flat is taken straight down
+
+
+def part_approach(scene, instance: int, max_tilt_deg: float) -> np.ndarray | None:
+    """The approach a part's pose asks for (unit, world; None: straight down), at most max_tilt_deg from
+    straight down: across a part on its side, the direction nearest straight down square to its axis; onto a
+    disc or a part lying flat, against the normal of its face."""
+    part = scene.parts[instance]
+    pt = part.type
+    R_world_part = scene.part_pose(part)[:3, :3]
+    if pt.rest == "side":  # an axial part: any approach square to the axis closes across it
+        axis = R_world_part @ pt.long_axis
+        approach = DOWN - (DOWN @ axis) * axis
+    else:  # the face it rests on, as it lies now
+        up_in_rest = Rotation.from_quat(pt.rest_quat, scalar_first=True).inv().apply([0.0, 0.0, 1.0])
+        approach = -(R_world_part @ up_in_rest)
+        approach = approach if approach @ DOWN > 0 else -approach  # a disc upside down: the other face
+    if not np.linalg.norm(approach) > 1e-6 or tilt_deg(approach) < TILT_MIN_DEG:
+        return None
+    return limit_tilt(approach, max_tilt_deg)
 
 
 class OracleProposer:
@@ -46,17 +74,27 @@ class OracleProposer:
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def _blocked(self, label: PartLabel, angle: float, frame: Observation, seg: np.ndarray) -> float:
-        """How badly the fingers are blocked at this jaw angle, in [0, 1].
+    def _blocked(self, label: PartLabel, angle: float, frame: Observation, seg: np.ndarray,
+                 approach: np.ndarray | None = None) -> float:
+        """How badly the fingers are blocked at this jaw angle (coming in along `approach`, None: straight
+        down), in [0, 1].
 
         1 if either finger column holds something standing higher than the part
         (a tray wall), else the fraction of the footprints covered by other parts."""
         jaw = horizontal_axis(label.center_uv, angle, label.center_depth, frame.K, frame.T_world_camera)
+        centre_h = label.grasp_point_world[2]
+        if approach is not None:
+            jaw = jaw - (jaw @ approach) * approach
+            jaw /= np.linalg.norm(jaw)
+            centre_h = float(label.grasp_point_world @ -approach)
         inner = label.width_m / 2 + JAW_MARGIN_M - FINGER_SLACK_M
         tops = column_tops(frame, label.grasp_point_world, jaw, inner, inner + FINGER_M[0] + 2 * FINGER_SLACK_M,
-                           FINGER_M[1] + 2 * FINGER_SLACK_M)
-        if max(tops) > label.grasp_point_world[2] + TALLER_M:
+                           FINGER_M[1] + 2 * FINGER_SLACK_M, approach=approach)
+        if max(tops) > centre_h + TALLER_M:
             return 1.0
+        if max(column_tops(frame, label.grasp_point_world, jaw, 0.0, PALM_M[0], PALM_M[1], approach=approach)) > \
+                centre_h + PALM_ABOVE_TIP_M:
+            return 1.0  # the palm would meet a wall (or a taller neighbour) before the fingertips reach the part
         H, W = frame.shape
         px_per_m = frame.K[0, 0] / label.center_depth
         reach = (inner + FINGER_M[0] / 2) * px_per_m
@@ -83,16 +121,20 @@ class OracleProposer:
         for label in truth.labels:
             if label.box is None or label.visibility < MIN_VISIBILITY:
                 continue
+            approach = None
             if suction:  # a needle needs no room beside the part, only a way in
                 angle, blocked = label.angle, 0.0 if scene.cell.reachable(label.grasp_point_world) else 1.0
             else:
+                if observation.max_tilt_deg > 0:
+                    approach = part_approach(scene, label.instance, observation.max_tilt_deg)
                 angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
-                blocked, angle = min((self._blocked(label, a, view, truth.seg), a) for a in angles)
+                blocked, angle = min((self._blocked(label, a, view, truth.seg, approach), a) for a in angles)
             score = label.visibility - 2.0 * blocked + self.rng.uniform(0.0, TIE_BREAK)
             uv = label.center_uv + (self.rng.normal(0.0, self.noise_px, 2) if self.noise_px else 0.0)
             candidates.append(GraspCandidate(
                 u=float(uv[0]), v=float(uv[1]), angle=float(angle), width_px=label.width_px, score=float(score),
                 class_id=label.class_id, box=label.box, instance=label.instance,
                 mask=(truth.seg == label.instance) if suction else None,
+                approach=None if approach is None else tuple(float(x) for x in approach),
             ))
         return sorted(candidates, key=lambda c: -c.score)

@@ -14,13 +14,16 @@ import numpy as np
 
 from binpick.sim.catalog import BIT_NAMES, CATALOG, S0_TYPES
 from binpick.sim.errors import ConfigError
+from binpick.sim.poses import MAX_TILT_DEG
 from binpick.sim.robot import ROBOTS
 from binpick.sim.sensor_config import SENSOR_PRESETS, SensorConfig
 
-WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum")
+WORKCELL_NAMES = ("tray", "conveyor", "bits", "fixture", "table", "drum", "heap")
 CAMERA_MOUNTS = ("fixed", "wrist")
 CAMERA_POSES = ("true", "estimated")
 MAX_BELT_SPEED = 0.2  # m/s: faster parts leave the reach before the arm can meet them
+MAX_PARTS = 40  # parts laid out in a tray, on a belt or a table
+MAX_HEAP_PARTS = 200  # parts poured into the heap cell's carrier
 MAX_OCCLUSION = 0.9  # share of a part's visible area: above it too little of the part is left to see
 
 
@@ -89,21 +92,21 @@ class FaultConfig:
 class SceneConfig:
     """Everything that defines a scene; the seed picks the rest.
 
-    workcell: one of WORKCELL_NAMES.  robot: one of sim.robot.ROBOTS (the same gripper on each). parts: number
-    of parts dropped in.  part_types: catalog names drawn from, uniformly.  part_files: parts files
-    (sim/part_files.py) whose part types part_types may name, loaded (and registered in the catalog) with the
-    config.  pile: drop the parts onto each other (a dense pile) instead of apart.  clutter: occluders (paper
-    labels, cable pieces) dropped on top.  occlusion: share of each rigid part's visible area (0-0.9) hidden by a
-    paper strip drawn just above it after settling (sim/occlusion.py; S0's synthetic occlusion, render only: the
-    strip has no contacts, so the physics of the pick is unchanged).  belt_speed: conveyor speed, m/s.
-    camera_mount: "fixed" (eye-to-hand, above the parts) or "wrist" (eye-in-hand, the arm starts at an
-    observation pose).  camera_pose: what the perception is told: the "true" camera pose and intrinsics, or
-    those "estimated" by checkerboard and hand-eye calibration each trial (controllers/calibration.py).  light:
-    level of all the scene's light (key, fill and ambient), 1.0 = nominal.  width, height: image size, px.
-    fovy: vertical field of view, degrees.  camera_height: fixed camera above the parts' surface, m.  quality:
-    shadows and 4x multisampling (slower).  timestep: physics step, s.  settle_s: longest settling time, s.
-    tray_size: inner size of the tray (or table area) holding the parts, m.  sensor,
-    randomize, fault: see their classes.
+    workcell: one of WORKCELL_NAMES.  robot: one of sim.robot.ROBOTS (the same gripper on each). parts: number of
+    parts dropped in (1-40; 1-200 poured into the heap cell).  part_types: catalog names drawn from, uniformly.
+    one_type: every part of a scene is of one type, drawn from part_types by the seed (a bin of one part).
+    part_files: parts files (sim/part_files.py) whose part types part_types may name, loaded (and registered in the
+    catalog) with the config.  pile: drop the parts onto each other (a dense pile) instead of apart. clutter:
+    occluders (paper labels, cable pieces) dropped on top.  occlusion: share of each rigid part's visible area
+    (0-0.9) hidden by a paper strip drawn just above it after settling (sim/occlusion.py; S0's synthetic occlusion,
+    render only: the strip has no contacts, so the physics of the pick is unchanged).  belt_speed: conveyor speed,
+    m/s. camera_mount: "fixed" (eye-to-hand, above the parts) or "wrist" (eye-in-hand, the arm starts at an
+    observation pose).  camera_pose: what the perception is told: the "true" camera pose and intrinsics, or those
+    "estimated" by checkerboard and hand-eye calibration each trial (controllers/calibration.py).  light: level of
+    all the scene's light (key, fill and ambient), 1.0 = nominal.  width, height: image size, px. fovy: vertical
+    field of view, degrees.  camera_height: fixed camera above the parts' surface, m.  quality: shadows and 4x
+    multisampling (slower).  timestep: physics step, s.  settle_s: longest settling time, s. tray_size: inner size
+    of the tray (or table area) holding the parts, m.  sensor, randomize, fault: see their classes.
     """
 
     workcell: str = "tray"
@@ -112,9 +115,11 @@ class SceneConfig:
     part_types: tuple[str, ...] = ("screw_M3x12", "screw_M4x16", "screw_M5x20", "screw_M6x20", "washer_M6",
                                    "washer_M8", "washer_M10", "pin_3x16", "pin_4x20", "pin_6x24")
     part_files: tuple[str, ...] = ()
+    one_type: bool = False
     pile: bool = False
     clutter: int = 0
     occlusion: float = 0.0
+    max_tilt_deg: float = 0.0
     belt_speed: float = 0.0
     camera_mount: str = "fixed"
     camera_pose: str = "true"
@@ -140,13 +145,16 @@ class SceneConfig:
             raise ConfigError(f"the drum cell's soft bags need robot=ur5e (the {self.robot}'s joint defaults would "
                               "damp the bags' flex nodes, which MuJoCo refuses)")
         self._load_part_files()
-        if not 1 <= self.parts <= 40:
-            raise ConfigError(f"parts must be between 1 and 40, got {self.parts}")
+        most = MAX_HEAP_PARTS if self.workcell == "heap" else MAX_PARTS
+        if not 1 <= self.parts <= most:
+            raise ConfigError(f"parts must be between 1 and {most} in the {self.workcell} cell, got {self.parts}")
         if not self.part_types:
             raise ConfigError(f"part_types must name at least one of: {', '.join(CATALOG)}")
         unknown = [t for t in self.part_types if t not in CATALOG]
         if unknown:
             raise ConfigError(f"unknown part type {unknown[0]!r}; valid: {', '.join(CATALOG)}")
+        if self.workcell == "heap":
+            self._check_heap()
         tools = {CATALOG[t].tool for t in self.part_types}
         if len(tools) > 1:
             raise ConfigError(f"part_types mix tools ({', '.join(sorted(tools))}); one scene has one tool")
@@ -155,6 +163,12 @@ class SceneConfig:
         if not 0.0 <= self.occlusion <= MAX_OCCLUSION:
             raise ConfigError(f"occlusion must be 0-{MAX_OCCLUSION} (the share of each part's visible area hidden), "
                               f"got {self.occlusion}")
+        if not 0.0 <= self.max_tilt_deg <= MAX_TILT_DEG:
+            raise ConfigError(f"max_tilt_deg must be 0-{MAX_TILT_DEG:g} degrees from straight down, got "
+                              f"{self.max_tilt_deg}")
+        if self.max_tilt_deg and self.tool != "fingers":
+            raise ConfigError("max_tilt_deg tilts finger approaches; a suction scene tilts the needle along the "
+                              "surface normal itself (max_tilt_deg=0)")
         if self.occlusion and self.workcell == "drum":
             raise ConfigError("occlusion hides part of rigid parts; the drum cell's wash bags are soft (occlusion=0)")
         if not 0.0 <= self.belt_speed <= MAX_BELT_SPEED:
@@ -180,6 +194,22 @@ class SceneConfig:
             raise ConfigError(f"settle_s must be 0.1-10 s, got {self.settle_s}")
         if len(self.tray_size) != 2 or not all(0.1 <= s <= 0.5 for s in self.tray_size):
             raise ConfigError(f"tray_size must be two sides of 0.1-0.5 m (x,y), got {self.tray_size}")
+
+    def _check_heap(self) -> None:
+        """Heap parts pour (rigid, small, for the fingers) and fit the pour column (sim/layout.py)."""
+        from binpick.sim.cells.heap import HeapCell
+
+        loose = [t for t in self.part_types if not CATALOG[t].heapable]
+        if loose:
+            heapable = [n for n, t in CATALOG.items() if t.heapable]
+            raise ConfigError(f"part type {loose[0]!r} has no heap rest pose (the heap cell pours rigid parts of "
+                              f"at most 55 mm for the fingers); valid: {', '.join(heapable)}")
+        if self.pile or self.belt_speed or self.camera_mount != "fixed":
+            raise ConfigError("the heap cell pours its parts (pile=false), has no belt and a fixed camera")
+        capacity = HeapCell(self).pour_capacity(self.part_types)
+        if self.parts > capacity:
+            raise ConfigError(f"{self.parts} parts of these types do not fit the heap cell's pour column: it holds "
+                              f"at most {capacity}; use parts <= {capacity} or smaller part types")
 
     def _load_part_files(self) -> None:
         from binpick.sim.part_files import load_part_file
@@ -211,8 +241,9 @@ class SceneConfig:
             d["part_files_sha256"] = [digest(Path(p)) for p in self.part_files]
         else:
             del d["part_files"]
-        if not self.occlusion:  # configs recorded before the option existed keep their digest
-            del d["occlusion"]
+        for name in ("occlusion", "one_type", "max_tilt_deg"):  # configs recorded before they existed keep their digest
+            if not d[name]:
+                del d[name]
         return d
 
 
@@ -229,6 +260,10 @@ def without_fault_events(config: dict) -> dict:
     return out
 
 
+HEAP_TYPES = ("screw_M3x12", "screw_M4x16", "screw_M5x20", "screw_M6x20", "pin_3x16", "pin_4x20", "pin_6x24",
+              "washer_M6", "washer_M8", "washer_M10")
+"""heap-v0's part types: the screws, pins and washers industrial bins hold by the hundred."""
+
 SCENES: dict[str, SceneConfig] = {
     "bin-v0": SceneConfig(),
     "bin-dense-v0": SceneConfig(parts=16, part_types=S0_TYPES, pile=True, clutter=4, settle_s=3.0),
@@ -243,6 +278,10 @@ SCENES: dict[str, SceneConfig] = {
                                 sensor=SENSOR_PRESETS["active-stereo"]),
     "bags-v0": SceneConfig(workcell="drum", parts=9, pile=True, part_types=("wash_bag_S", "wash_bag_M"), fovy=40.0,
                            camera_height=0.75, settle_s=3.0),
+    "heap-v0": SceneConfig(workcell="heap", parts=100, one_type=True, fovy=23.0, camera_height=0.9, settle_s=4.0,
+                           max_tilt_deg=MAX_TILT_DEG, part_types=HEAP_TYPES),
+    "heap-mixed-v0": SceneConfig(workcell="heap", parts=100, fovy=23.0, camera_height=0.9, settle_s=4.0,
+                                 max_tilt_deg=MAX_TILT_DEG, part_types=HEAP_TYPES),
 }
 """Registered scene ids and their default configs."""
 

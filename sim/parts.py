@@ -30,6 +30,7 @@ JAWS = ("across", "along", "free")
 TOOLS = ("fingers", "suction")
 KINDS = ("cylinder", "box", "hexprism", "annulus", "convex")
 IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
+HEAP_MAX_SIZE_M = 0.055  # m: larger parts (household objects) are not poured into heaps
 
 
 def quat_about(axis: str, angle: float) -> tuple[float, float, float, float]:
@@ -228,6 +229,23 @@ class PartType:
         """Height of the resting part, m."""
         lo, hi = self.rest_extents()
         return float(hi[2] - lo[2])
+
+    @functools.cached_property
+    def bounding_centre(self) -> np.ndarray:
+        """(3,) centre of the primitives' bounding box, part frame, m (a poured part turns about it)."""
+        pts = self.corners()
+        return (pts.min(axis=0) + pts.max(axis=0)) / 2
+
+    @functools.cached_property
+    def bounding_radius(self) -> float:
+        """Radius of the sphere about bounding_centre that holds the part in any orientation, m."""
+        return float(np.linalg.norm(self.corners() - self.bounding_centre, axis=1).max())
+
+    @property
+    def heapable(self) -> bool:
+        """Whether the part is poured into heaps: a rigid small part for the fingers (HEAP_MAX_SIZE_M across at
+        most), whatever way up it lands."""
+        return not self.deformable and self.tool == "fingers" and 2 * self.bounding_radius <= HEAP_MAX_SIZE_M
 
     def visual_mesh(self) -> trimesh.Trimesh:
         """One visual mesh of the whole part in the part frame (trimesh)."""

@@ -98,7 +98,8 @@ class Scene:
             spec_build.add_suction_needle(spec)
         draws.update(spec_build.add_top_camera(spec, self.cell, cfg.randomize, look_rng), sensor_seed=[int(seed), 11])
         bags, draws["part_rgba"] = spec_build.add_parts(spec, layout, rng, cfg.randomize.colours,
-                                                             occluders=cfg.occlusion > 0)
+                                                        occluders=cfg.occlusion > 0,
+                                                        rolling_friction=self.cell.rolling_friction)
         clutter = [spec_build.add_clutter(spec, i, rng) for i in range(cfg.clutter)]
         if calibration_board is not None:
             from binpick.sim.calibration_board import add_board
@@ -130,7 +131,9 @@ class Scene:
             occluder = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, spec_build.occluder_name(i))
             geoms = tuple(g for g in range(body.geomadr[0], body.geomadr[0] + body.geomnum[0]) if g != occluder)
             self.parts.append(PartInstance(i, pt, body.id, geoms))
-            self._set_free_pose(body.id, *spec_build.rest_pose(pt, xy, yaw, bottom))
+            pose = spec_build.poured_pose(pt, xy, bottom, rng) if self.cell.pours else \
+                spec_build.rest_pose(pt, xy, yaw, bottom)
+            self._set_free_pose(body.id, *pose)
         self.clutter_body_ids = []
         for i, (_, radius) in enumerate(clutter):
             body = m.body(f"clutter{i}")

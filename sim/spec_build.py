@@ -42,6 +42,17 @@ def rest_pose(pt: PartType, xy, yaw: float, bottom_z: float) -> tuple[np.ndarray
     return np.array([xy[0], xy[1], bottom_z]) - offset, quat
 
 
+def poured_pose(pt: PartType, xy, bottom_z: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Position and quaternion (w, x, y, z) of a part falling from a hopper: a uniformly drawn orientation,
+    its bounding sphere centred over world `xy` with its lowest point at `bottom_z` m."""
+    quat = rng.normal(size=4)
+    quat /= np.linalg.norm(quat)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    centre = np.array([xy[0], xy[1], bottom_z + pt.bounding_radius])
+    return centre - R.reshape(3, 3) @ pt.bounding_centre, quat
+
+
 def add_environment(spec: mujoco.MjSpec, config: SceneConfig, rng: np.random.Generator) -> dict:
     """Options, lights, table and view camera; returns the light's draws (level, direction)."""
     spec.option.timestep = config.timestep
@@ -155,7 +166,8 @@ def mesh_name(spec: mujoco.MjSpec, name: str, make_mesh) -> str:
     return name
 
 
-def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, occluder: bool = False) -> None:
+def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, occluder: bool = False,
+             rolling_friction: float = 0.0005) -> None:
     """A rigid part's body: its collision primitives (group 3), its visual mesh (group 2) and, with `occluder`,
     a drawn-only paper strip (occluder_name(index); no contacts, no mass) that sim/occlusion.py sizes and
     places after settling (until then a speck inside the part)."""
@@ -166,7 +178,7 @@ def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, oc
     body.add_freejoint(name=f"part{index}_free")
     for k, prim in enumerate(pt.primitives):
         kw = dict(name=f"part{index}_c{k}", pos=list(prim.pos), quat=list(prim.quat), density=pt.collision_density,
-                  group=3, condim=6, friction=[0.5, 0.01, 0.0005], solref=[0.002, 1.0],
+                  group=3, condim=6, friction=[0.5, 0.01, rolling_friction], solref=[0.002, 1.0],
                   solimp=[0.95, 0.99, 0.0005, 0.5, 2], rgba=rgba.tolist())
         if prim.kind == "hexprism":
             mesh = mesh_name(spec, f"hex_{prim.size[0]:.5f}_{prim.size[1]:.5f}", prim.mesh_local)
@@ -234,10 +246,10 @@ def add_top_camera(spec: mujoco.MjSpec, cell, randomize, look_rng: np.random.Gen
 
 
 def add_parts(spec: mujoco.MjSpec, layout, rng: np.random.Generator, colours: bool,
-              occluders: bool = False) -> tuple[list, list]:
+              occluders: bool = False, rolling_friction: float = 0.0005) -> tuple[list, list]:
     """Every part of the layout, tinted by a draw from rng (per channel where colours are randomized, and
-    for wash bags); rigid ones into the spec (each with its occluding strip where `occluders`), soft ones as
-    bag XML.  Returns (bags, part RGB drawn)."""
+    for wash bags); rigid ones into the spec (each with its occluding strip where `occluders`, and this rolling
+    friction, m), soft ones as bag XML.  Returns (bags, part RGB drawn)."""
     bags, part_rgb = [], []
     for i, (pt, xy, yaw, bottom) in enumerate(layout):
         look = pt.look
@@ -249,5 +261,5 @@ def add_parts(spec: mujoco.MjSpec, layout, rng: np.random.Generator, colours: bo
         if pt.deformable:
             bags.append(bag_xml(i, pt, rgba, np.array([xy[0], xy[1], bottom + pt.height / 2]), yaw))
         else:
-            add_part(spec, i, pt, rgba, occluders)
+            add_part(spec, i, pt, rgba, occluders, rolling_friction)
     return bags, part_rgb

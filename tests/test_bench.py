@@ -23,3 +23,13 @@ def test_the_whole_proposer_is_timed_beside_its_network():
     assert row["proposer"] == "csam-yolo" and row["network_ms"] > 0 and row["propose_ms"] > 0
     assert row["ratio"] == row["propose_ms"] / row["network_ms"]
     assert proposer_table([row]).splitlines()[2].startswith("| csam-yolo | bits-v0 |")
+
+
+def test_the_heap_bench_measures_a_small_heap(tmp_path):
+    from binpick.experiments.heap_bench import run_heap_bench
+
+    report = run_heap_bench(tmp_path, heaps=(("heap-mixed-v0", None, 20),), progress=False)
+    row = report["heaps"][0]
+    assert row["parts"] == 20 and row["pour_settle_wall_s"] > 0 and row["settle_sim_s"] > 0
+    assert row["settled_realtime_factor"] > 0 and row["pick_realtime_factor"] > 0
+    assert "| heap-mixed-v0 | 20 |" in (tmp_path / "heaps.md").read_text()

@@ -35,7 +35,7 @@ def test_scene_steps_one_second_without_warnings(scene_id):
     scene.close()
 
 
-@pytest.mark.parametrize("scene_id", sorted(SCENES))
+@pytest.mark.parametrize("scene_id", sorted(s for s in SCENES if not s.startswith("heap")))  # heaps: test_heap.py
 def test_seeded_oracle_trial_succeeds(scene_id):
     runner = TrialRunner(TrialSpec(scene=scene_id, scene_config=scene_config(scene_id), proposer="oracle", seed=0))
     row = runner.run(0)

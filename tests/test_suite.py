@@ -25,9 +25,13 @@ def _suite_file(path, scenes: dict, trials: int, version: str = "tiny", tamper: 
     return path
 
 
-def test_the_v1_suite_covers_every_scene_with_its_published_seeds():
+V1_SCENES = ["bin-v0", "bin-dense-v0", "conveyor-v0", "bits-v0", "fixture-v0", "household-v0", "bags-v0"]
+
+
+def test_the_v1_suite_covers_the_scenes_of_its_day_with_its_published_seeds():
+    """v1 is fixed: the scenes registered when it was published (the heaps came later; a v2 would add them)."""
     suite = read_suite(suite_path("v1"))
-    assert list(suite.scenes) == list(SCENES) and suite.trials == 100
+    assert list(suite.scenes) == V1_SCENES and suite.trials == 100 and set(V1_SCENES) < set(SCENES)
     assert all(len(seeds) == 100 for _, seeds in suite.scenes.values())
     with pytest.raises(ConfigError, match="valid: v1"):
         suite_path("v0")

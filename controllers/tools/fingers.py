@@ -9,7 +9,7 @@ from binpick.controllers.judge import Failure, Outcome, Phase, judge_lift
 from binpick.controllers.motion import Motion
 from binpick.controllers.tools.base import ToolAttempt
 from binpick.sim import robot
-from binpick.sim.poses import tool_down_pose
+from binpick.sim.poses import tilt_deg, tool_down_pose
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
 
@@ -65,17 +65,23 @@ class FingerAttempt(ToolAttempt):
         self.held = None
         self.target = None
         self.intercepted = False
+        self.high = ex.config.transport_height
 
     def pregrasp(self) -> None:
         cfg, motion = self.cfg, self.motion
-        self.T_grasp = motion.equivalent_grasp(self.grasp.T_world_grasp)
+        self.T_grasp = motion.equivalent_grasp(self.cell.steer_clear(self.grasp.T_world_grasp))
+        tilt = tilt_deg(self.T_grasp[:3, 2])
+        self.attempt.tilt_deg = round(tilt, 2) if tilt > 1e-6 else None
         check_reach(self.T_grasp[:3, 3])
         self.opening = min(robot.GRIPPER_STROKE, self.grasp.width_m + 2 * cfg.opening_margin)
         self.T_pre = self.T_grasp.copy()
         self.T_pre[:3, 3] += self.T_grasp[:3, 2] * -cfg.pregrasp_height
+        clear_z = self.cell.approach_clearance_z  # a deep box: start above its rim and come back up above it
+        if self.T_pre[2, 3] < clear_z:
+            self.T_pre[:3, 3] += self.T_grasp[:3, 2] * -(clear_z - self.T_pre[2, 3]) / max(-self.T_grasp[2, 2], 1e-6)
         self.scene.data.ctrl[self.scene.gripper_actuator] = self.opening
         self.T_lift = self.T_grasp.copy()
-        self.T_lift[2, 3] += cfg.lift_height
+        self.T_lift[2, 3] = max(self.T_lift[2, 3] + cfg.lift_height, clear_z)
         if self.moving:
             self.T_lift = self._intercept()
             self.intercepted = True
@@ -112,12 +118,13 @@ class FingerAttempt(ToolAttempt):
         self.target = self.cell.place_target(self.scene, held, self.place_class)
         T_lift, target = self.T_lift, self.target
         yaw = float(np.arctan2(T_lift[1, 0], T_lift[0, 0])) if target.yaw is None else target.yaw
-        self.T_over = self.motion.equivalent_grasp(tool_down_pose(np.array([*target.xy, cfg.transport_height]), yaw))
+        self.high = max(cfg.transport_height, self.cell.transport_height)
+        self.T_over = self.motion.equivalent_grasp(tool_down_pose(np.array([*target.xy, self.high]), yaw))
         self.motion.move(self.phase, self.T_over, cfg.speed, require_reach=target.yaw is not None)
 
     def place(self) -> None:
         held, cfg, motion = self.held, self.cfg, self.motion
-        if self.target.release_z < cfg.transport_height - 1e-3:
+        if self.target.release_z < self.high - 1e-3:
             self.ex.watch = lambda: self.fingers.check_held(held, Phase.PLACE)
             T_release = self.T_over.copy()
             T_release[2, 3] = self.target.release_z

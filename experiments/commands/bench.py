@@ -1,5 +1,5 @@
-"""`binpick bench`: speed figures (experiments.bench), detector latency (experiments.detector_bench) or the
-fault-injected soak (experiments.soak)."""
+"""`binpick bench`: speed figures (experiments.bench), detector latency (experiments.detector_bench), heaps
+(experiments.heap_bench) or the fault-injected soak (experiments.soak)."""
 
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ def add_arguments(p) -> None:
                    help="instead: size and batch-1 CPU latency of every detector variant, torch and ONNX Runtime")
     p.add_argument("--runs", type=Number(1, MAX_BENCH_RUNS), default=100,
                    help="--detectors: timed runs per model (median reported)")
+    p.add_argument("--heaps", action="store_true",
+                   help="instead: pouring, settling and picking heaps of 50, 100 and 200 parts (heaps.md)")
     p.add_argument("--soak", type=Number(1, MAX_SOAK_TRIALS), metavar="N",
                    help="instead: N oracle trials across every scene with faults injected (docs/DESIGN.md, Soak)")
     p.add_argument("--fault-rate", type=Number(0.0, 0.5, float), default=0.01,
@@ -28,7 +30,7 @@ def add_arguments(p) -> None:
     p.add_argument("--kill-rate", type=Number(0.0, 0.5, float), default=0.002,
                    help="--soak: probability a worker is killed after a row")
     add_workers(p, low=2, default=2)
-    add_seed(p, "--soak: run seed")
+    add_seed(p, "--soak: run seed; --heaps: the heaps' scene seed")
     p.add_argument("--resume", action="store_true", help="--soak: continue the soak in --out")
 
 
@@ -37,6 +39,10 @@ def run(args) -> int:
         from binpick.experiments.detector_bench import bench_detectors
 
         print(bench_detectors(args.out, runs=args.runs)["markdown"])
+    elif args.heaps:
+        from binpick.experiments.heap_bench import run_heap_bench
+
+        print(run_heap_bench(args.out, seed=args.seed)["markdown"])
     elif args.soak is not None:
         from binpick.experiments.soak import run_soak
 

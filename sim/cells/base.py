@@ -74,6 +74,8 @@ class Workcell(abc.ABC):
     floor_geoms: tuple[str, ...] = ("table",)
     ready_tcp: tuple[float, float, float] | None = None  # where the tool waits (tool down), m; None = home
     max_pile_height = np.inf  # m: a piled part's bottom stays at most this far above the floor
+    pours = False  # parts are poured in from a hopper (hopper()) in random orientations, not laid down
+    rolling_friction = 0.0005  # m: the parts' rolling friction in this cell (sim/spec_build.py)
 
     def __init__(self, config) -> None:
         self.config = config
@@ -111,6 +113,10 @@ class Workcell(abc.ABC):
         are kept only where it does; the square pick area is the default)."""
         return True
 
+    def hopper(self) -> tuple[np.ndarray, np.ndarray]:
+        """(centre, half-size) of the column parts are poured from, world xy m (a cell that pours)."""
+        raise NotImplementedError(f"{type(self).__name__} does not pour parts")
+
     def reachable(self, point) -> bool:
         """Whether a tool can get at a part at this world point (the drum's lid hides some)."""
         return True
@@ -122,6 +128,11 @@ class Workcell(abc.ABC):
     approach_clearance_z = 0.0  # m: the approach starts with the tool tip at least this high
     transport_height = 0.0  # m: the least tool height while carrying a part (the executor's own if higher)
     max_tool_tilt_deg = 90.0  # largest tilt of a suction approach from the vertical
+
+    def steer_clear(self, T_world_grasp: np.ndarray) -> np.ndarray:
+        """The grasp pose with its approach turned towards straight down as far as the cell's walls need (a
+        deep bin); the cell has none: unchanged."""
+        return T_world_grasp
 
     def extracted(self, scene, part) -> bool:
         """Whether a lifted part is out of whatever holds it (the drum)."""

@@ -23,7 +23,8 @@ from binpick.experiments.trials import TrialRunner, TrialSpec  # noqa: E402
 from binpick.sim.config import SCENES, scene_config  # noqa: E402
 
 GOLDEN = HERE / "rows.jsonl.gz"
-RUNS = [(scene, "oracle", 20) for scene in SCENES] + [("bin-dense-v0", "soe-yolov8-n", 10)]
+GOLDEN_SCENES = list(SCENES)[:7]  # the scenes of the recording (the heaps came later)
+RUNS = [(scene, "oracle", 20) for scene in GOLDEN_SCENES] + [("bin-dense-v0", "soe-yolov8-n", 10)]
 
 
 def golden_spec(scene: str, proposer: str) -> TrialSpec:

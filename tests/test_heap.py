@@ -1,0 +1,143 @@
+"""The heap cell (heap-v0, heap-mixed-v0): parts poured into a deep carrier settle inside it, reproducibly, and
+go to sleep; one type per seed or a mix; the limits refused with the limit named."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from binpick.controllers.start_pose import make_scene
+from binpick.sim.cells.heap import KLT_FLOOR_Z, KLT_RIM_Z, klt_floor_inner
+from binpick.sim.config import scene_config
+from binpick.sim.errors import ConfigError
+
+
+def _heap(scene_id: str, parts: int, seed: int):
+    scene = make_scene(scene_config(scene_id).replace(parts=parts))
+    scene.reset(seed)
+    return scene
+
+
+def test_a_poured_heap_settles_inside_the_carrier_and_sleeps():
+    scene = _heap("heap-mixed-v0", 40, 3)
+    m, d = scene.model, scene.data
+    assert m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+    points = np.array([scene.part_point(p) for p in scene.parts])
+    half = np.array(klt_floor_inner()) / 2 + 0.01
+    assert np.all(np.abs(points[:, :2] - scene.cell.pick_centre) < half)
+    assert np.all((points[:, 2] > KLT_FLOOR_Z) & (points[:, 2] < KLT_RIM_Z))
+    part_bodies = [p.body_id for p in scene.parts]
+    assert not d.body_awake[part_bodies].any(), "a settled heap is asleep"
+    assert len({p.type.name for p in scene.parts}) > 2
+    tilted = [abs(scene.part_pose(p)[2, :3] @ p.type.long_axis) for p in scene.parts]
+    assert np.ptp(tilted) > 0.3, "poured parts land in many orientations, not laid down"
+
+
+def test_the_same_seed_pours_the_same_heap_and_another_seed_another():
+    a, b, c = (_heap("heap-v0", 25, s) for s in (7, 7, 8))
+    assert np.array_equal(a.data.qpos, b.data.qpos)
+    assert not np.array_equal(a.data.qpos, c.data.qpos)
+    assert len({p.type.name for p in a.parts}) == 1, "heap-v0 holds one type per seed"
+    other_types = {_heap("heap-v0", 2, s).parts[0].type.name for s in range(6)}
+    assert len(other_types) > 1
+
+
+def test_only_the_heap_cell_sleeps():
+    scene = make_scene(scene_config("bin-v0"))
+    scene.build(0)
+    assert not scene.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+
+
+@pytest.mark.parametrize("changes, needle", [
+    ({"parts": 201}, "between 1 and 200 in the heap cell"),
+    ({"part_types": ("bit_PH2L",), "parts": 60}, "it holds at most 42"),
+    ({"part_types": ("cola_can",)}, "'cola_can' has no heap rest pose"),
+    ({"pile": True}, "pours its parts"),
+])
+def test_heap_limits_are_refused_naming_the_limit(changes, needle):
+    with pytest.raises(ConfigError, match=needle):
+        scene_config("heap-v0").replace(**changes)
+
+
+def test_other_cells_keep_their_limit_of_40_parts():
+    with pytest.raises(ConfigError, match="between 1 and 40 in the tray cell"):
+        scene_config("bin-v0").replace(parts=41)
+
+
+def test_the_oracle_picks_from_a_heap_over_the_carrier_rim():
+    """Seeded oracle trials on a 30-part heap: most succeed, and every tool path starts and ends above the rim
+    (a COLLISION with the carrier's walls would say otherwise)."""
+    from binpick.experiments.trials import TrialRunner, TrialSpec
+
+    spec = TrialSpec(scene="heap-mixed-v0", scene_config=scene_config("heap-mixed-v0").replace(parts=30),
+                     proposer="oracle", seed=0)
+    runner = TrialRunner(spec)
+    rows = [runner.run(i) for i in range(3)]
+    runner.close()
+    assert sum(r["success"] for r in rows) >= 2, [(r["outcome"], r["reason"]) for r in rows]
+    assert not [r for r in rows if r["outcome"] == "COLLISION"]
+
+
+def test_an_approach_beyond_the_tilt_limit_is_refused_naming_it():
+    from binpick.detector.candidates import GraspCandidate
+
+    tilted = (np.sin(np.radians(40)), 0.0, -np.cos(np.radians(40)))
+    with pytest.raises(ConfigError, match="40.0 degrees from straight down; at most 30"):
+        GraspCandidate(u=1.0, v=1.0, angle=0.0, width_px=5.0, score=1.0, approach=tilted)
+    with pytest.raises(ConfigError, match="max_tilt_deg must be 0-30"):
+        scene_config("heap-v0").replace(max_tilt_deg=45.0)
+    with pytest.raises(ConfigError, match="suction"):
+        scene_config("bags-v0").replace(max_tilt_deg=10.0)
+
+
+def _lifted(scene_id: str, approach):
+    from binpick.controllers.attempt import perceive
+    from binpick.detector.lifting import lift
+    from binpick.detector.oracle import OracleProposer
+
+    scene = _heap(scene_id, 20, 2) if scene_id.startswith("heap") else make_scene(scene_config(scene_id))
+    if not scene_id.startswith("heap"):
+        scene.reset(2)
+    best = perceive(scene, OracleProposer()).candidates[0]
+    import dataclasses
+
+    return scene, lift(dataclasses.replace(best, approach=approach), perceive(scene, OracleProposer()).observation)
+
+
+def test_a_tilted_approach_is_lifted_along_itself_where_the_cell_allows_it_and_straight_down_where_not():
+    a = np.array([np.sin(np.radians(20)), 0.0, -np.cos(np.radians(20))])
+    _, grasp = _lifted("heap-mixed-v0", tuple(a))
+    T = grasp.T_world_grasp
+    assert np.allclose(T[:3, 2], a, atol=1e-9) and abs(T[:3, 0] @ a) < 1e-9  # tool z along it, jaw square to it
+    _, flat = _lifted("bin-v0", tuple(a))  # a flat tray's cell allows no tilt (max_tilt_deg 0)
+    assert np.allclose(flat.T_world_grasp[:3, 2], [0.0, 0.0, -1.0])
+
+
+def test_the_heap_cell_turns_a_tilt_towards_a_wall_upright_and_keeps_one_in_the_middle():
+    from binpick.sim.cells.heap import KLT_RIM_INNER
+    from binpick.sim.poses import tilt_deg, tool_pose
+
+    cell = make_scene(scene_config("heap-v0")).cell
+    towards_wall = np.array([-np.sin(np.radians(30)), 0.0, -np.cos(np.radians(30))])  # the tool leans over +x
+    near_wall = np.array([cell.pick_centre[0] + KLT_RIM_INNER[0] / 2 - 0.05, 0.0, 0.02])
+    steered = cell.steer_clear(tool_pose(near_wall, towards_wall, [0.0, 1.0, 0.0]))
+    assert tilt_deg(steered[:3, 2]) < 10.0 and np.allclose(steered[:3, 3], near_wall)
+    middle = np.array([*cell.pick_centre, 0.02])
+    kept = cell.steer_clear(tool_pose(middle, towards_wall, [0.0, 1.0, 0.0]))
+    assert tilt_deg(kept[:3, 2]) == pytest.approx(30.0)
+
+
+def test_the_oracle_approaches_a_tilted_pin_square_to_its_axis():
+    from binpick.detector.oracle import part_approach
+
+    scene = make_scene(scene_config("heap-v0").replace(parts=100, part_types=("pin_4x20",)))
+    scene.reset(1)
+    tilted = []
+    for p in scene.parts:
+        a = part_approach(scene, p.index, 30.0)
+        axis = scene.part_pose(p)[:3, :3] @ p.type.long_axis
+        if a is not None:
+            tilted.append(a)
+            assert abs(a @ axis) < 1e-6 or np.degrees(np.arcsin(abs(axis[2]))) > 30.0  # square, unless clipped
+    assert len(tilted) >= 3, "some pins of a poured heap lie tilted"
