@@ -49,7 +49,23 @@ class ContactMap:
             if hit.any():
                 k = int(np.argmax(hit))
                 m = self.scene.model
-                raise Failure(Outcome.COLLISION, f"{m.geom(int(a[k])).name} touched {m.geom(int(b[k])).name}")
+                raise Failure(Outcome.COLLISION, f"{_geom_label(m, int(a[k]))} touched {_geom_label(m, int(b[k]))}")
+
+    def arm_clear(self, q_arm: np.ndarray) -> bool:
+        """Whether the arm at joint angles q_arm (6,) rad, the rest of the scene as it is, touches no fixed
+        part of the workcell (a scratch copy of the state: the simulation is not changed)."""
+        import mujoco
+
+        m, scene = self.scene.model, self.scene
+        scratch = mujoco.MjData(m)
+        scratch.qpos[:] = scene.data.qpos
+        scratch.qpos[scene.arm_qadr] = q_arm
+        mujoco.mj_kinematics(m, scratch)
+        mujoco.mj_collision(m, scratch)
+        g = scratch.contact.geom[: scratch.ncon]
+        g = g[(g >= 0).all(axis=1)]
+        return not any((self.robot_geom[a] & self.env_geom[b] & ~self.floor_geom[b]).any()
+                       for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])))
 
     def pinched(self) -> set[int]:
         """Instances touched by both fingers now."""
@@ -92,3 +108,8 @@ def check_closed(grip_width_m: float) -> None:
     """MISSED where the fingers closed on nothing."""
     if grip_width_m < CLOSED_ON_NOTHING_M:
         raise Failure(Outcome.MISSED, "fingers closed on nothing")
+
+
+def _geom_label(m, geom: int) -> str:
+    """A geom's name, or its body's where it has none (the arm's link geoms)."""
+    return m.geom(geom).name or f"{m.body(int(m.geom_bodyid[geom])).name} (body)"

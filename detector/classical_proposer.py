@@ -1,7 +1,8 @@
 """A classical proposer, no learning and no ground truth: depth blobs above the support plane,
 PCA axis, a class from the blob's shape, the jaw across the axis.
 
-Class rule: a blob with a hole is a washer; an elongated blob whose widest cross-section
+Where the cell allows tilted approaches (Observation.max_tilt_deg), each part is approached as its depth
+asks (surface_approach).  Class rule: a blob with a hole is a washer; an elongated blob whose widest cross-section
 exceeds its median width by 25% (a head) is a screw, otherwise a pin.  Candidates whose
 finger columns hold something standing taller than the part (a tray wall, a neighbour)
 are ranked last.
@@ -22,6 +23,7 @@ from binpick.sim.camera import backproject, horizontal_axis
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
 from binpick.sim.observation import Observation
+from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
 from binpick.sim.robot import JAW_MARGIN_M
 
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
@@ -56,9 +58,11 @@ class ClassicalProposer:
                 continue  # the foot of a tray wall, seen in perspective
             g = mask_grasp(frame, height, mask)
             score = (1.0 if g.clearance > -0.002 else 0.2) + 1e-4 * area
+            approach = surface_approach(frame, mask, g.shape_class == "washer") if frame.max_tilt_deg > 0 else None
             out.append(GraspCandidate(u=g.u, v=g.v, angle=g.angle, width_px=g.width_px, score=score,
                                       class_id=CLASS_NAMES.index(g.shape_class),
-                                      box=(int(x), int(y), int(x + w), int(y + h))))
+                                      box=(int(x), int(y), int(x + w), int(y + h)),
+                                      approach=None if approach is None else tuple(float(c) for c in approach)))
         return sorted(out, key=lambda c: -c.score)
 
 
@@ -73,6 +77,28 @@ class MaskGrasp:
     width_px: float
     shape_class: str
     clearance: float
+
+
+TILT_MIN_DEG = 3.0  # a part this close to lying flat is taken straight down
+
+
+def surface_approach(frame: Observation, mask: np.ndarray, disc: bool) -> np.ndarray | None:
+    """The approach a part's depth asks for (unit, world; None: straight down), at most frame.max_tilt_deg from
+    straight down: the principal axes of its points (lifted from depth) give, for a disc, the normal of its face
+    (approached against it) and, for an axial part, its axis (approached square to it, nearest straight down)."""
+    vv, uu = np.nonzero(mask)
+    z = frame.depth[vv, uu]
+    ok = np.isfinite(z) & (z > 0)
+    if ok.sum() < 10:
+        return None
+    pts = backproject(np.column_stack([uu[ok], vv[ok]]).astype(float), z[ok], frame.K, frame.T_world_camera)
+    _, _, axes = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)
+    if disc:
+        approach = axes[2] if axes[2] @ DOWN > 0 else -axes[2]
+    else:
+        approach = DOWN - (DOWN @ axes[0]) * axes[0]
+        approach /= np.linalg.norm(approach)
+    return None if tilt_deg(approach) < TILT_MIN_DEG else limit_tilt(approach, frame.max_tilt_deg)
 
 
 def support_heights(frame: Observation, seed: int = 0) -> np.ndarray:

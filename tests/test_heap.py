@@ -114,18 +114,22 @@ def test_a_tilted_approach_is_lifted_along_itself_where_the_cell_allows_it_and_s
     assert np.allclose(flat.T_world_grasp[:3, 2], [0.0, 0.0, -1.0])
 
 
-def test_the_heap_cell_turns_a_tilt_towards_a_wall_upright_and_keeps_one_in_the_middle():
-    from binpick.sim.cells.heap import KLT_RIM_INNER
-    from binpick.sim.poses import tilt_deg, tool_pose
+def test_an_arm_pose_into_the_carrier_wall_is_not_clear_and_the_home_pose_is():
+    """The check the executor halves a tilt by: the arm at a pose, against the cell's fixed geometry."""
+    from binpick.controllers.checks import ContactMap
+    from binpick.controllers.ik import ArmIK
+    from binpick.sim.cells.heap import KLT_RIM_INNER, KLT_RIM_Z
+    from binpick.sim.poses import tool_down_pose
 
-    cell = make_scene(scene_config("heap-v0")).cell
-    towards_wall = np.array([-np.sin(np.radians(30)), 0.0, -np.cos(np.radians(30))])  # the tool leans over +x
-    near_wall = np.array([cell.pick_centre[0] + KLT_RIM_INNER[0] / 2 - 0.05, 0.0, 0.02])
-    steered = cell.steer_clear(tool_pose(near_wall, towards_wall, [0.0, 1.0, 0.0]))
-    assert tilt_deg(steered[:3, 2]) < 10.0 and np.allclose(steered[:3, 3], near_wall)
-    middle = np.array([*cell.pick_centre, 0.02])
-    kept = cell.steer_clear(tool_pose(middle, towards_wall, [0.0, 1.0, 0.0]))
-    assert tilt_deg(kept[:3, 2]) == pytest.approx(30.0)
+    scene = _heap("heap-v0", 10, 0)
+    contacts, ik = ContactMap(scene), ArmIK()
+    assert contacts.arm_clear(scene.start_qpos)
+    on_wall = np.array([scene.cell.pick_centre[0] - KLT_RIM_INNER[0] / 2, 0.0, KLT_RIM_Z - 0.01])
+    res = ik.solve(tool_down_pose(on_wall, np.pi / 2), scene.start_qpos)
+    assert res.converged and not contacts.arm_clear(res.q)
+    before = scene.data.qpos.copy()
+    contacts.arm_clear(res.q)
+    assert np.array_equal(scene.data.qpos, before), "the check leaves the simulation as it was"
 
 
 def test_the_oracle_approaches_a_tilted_pin_square_to_its_axis():

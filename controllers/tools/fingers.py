@@ -9,7 +9,7 @@ from binpick.controllers.judge import Failure, Outcome, Phase, judge_lift
 from binpick.controllers.motion import Motion
 from binpick.controllers.tools.base import ToolAttempt
 from binpick.sim import robot
-from binpick.sim.poses import tilt_deg, tool_down_pose
+from binpick.sim.poses import DOWN, limit_tilt, tilt_deg, tool_down_pose, tool_pose
 
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
 
@@ -69,7 +69,7 @@ class FingerAttempt(ToolAttempt):
 
     def pregrasp(self) -> None:
         cfg, motion = self.cfg, self.motion
-        self.T_grasp = motion.equivalent_grasp(self.cell.steer_clear(self.grasp.T_world_grasp))
+        self.T_grasp = self._clear_tilt(motion.equivalent_grasp(self.grasp.T_world_grasp))
         tilt = tilt_deg(self.T_grasp[:3, 2])
         self.attempt.tilt_deg = round(tilt, 2) if tilt > 1e-6 else None
         check_reach(self.T_grasp[:3, 3])
@@ -87,6 +87,23 @@ class FingerAttempt(ToolAttempt):
             self.intercepted = True
         else:
             motion.move(self.phase, self.T_pre, cfg.speed)
+
+    def _clear_tilt(self, T_grasp: np.ndarray) -> np.ndarray:
+        """A tilted grasp with its tilt halved (down to straight down) until the arm at the grasp and at the
+        start of its approach touches no fixed part of the cell (IK, then a collision check of the pose)."""
+        tilt = tilt_deg(T_grasp[:3, 2])
+        if tilt < 1e-6:
+            return T_grasp
+        position, jaw, motion = T_grasp[:3, 3], T_grasp[:3, 0], self.motion
+        while True:
+            T = tool_pose(position, limit_tilt(T_grasp[:3, 2], tilt), jaw) if tilt > 0.5 else tool_pose(
+                position, DOWN, jaw)
+            T_pre = T.copy()
+            T_pre[:3, 3] -= T[:3, 2] * max(self.cfg.pregrasp_height, self.cell.approach_clearance_z - position[2])
+            poses = [self.ex.ik.solve(X, motion.q_arm, q_posture=motion.q_arm) for X in (T, T_pre)]
+            if tilt <= 0.5 or all(r.converged and self.ex.contacts.arm_clear(r.q) for r in poses):
+                return T
+            tilt /= 2
 
     def approach(self) -> None:
         if not self.intercepted:

@@ -12,6 +12,7 @@ from binpick.experiments.commands import (
     proposers,
     render,
     report,
+    rounds,
     scene,
     stats,
     suite,
@@ -21,4 +22,4 @@ from binpick.experiments.commands import (
 )
 
 COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench,
-            proposers, scene, sweep, suite, leaderboard)
+            proposers, scene, sweep, suite, leaderboard, rounds)

@@ -129,11 +129,6 @@ class Workcell(abc.ABC):
     transport_height = 0.0  # m: the least tool height while carrying a part (the executor's own if higher)
     max_tool_tilt_deg = 90.0  # largest tilt of a suction approach from the vertical
 
-    def steer_clear(self, T_world_grasp: np.ndarray) -> np.ndarray:
-        """The grasp pose with its approach turned towards straight down as far as the cell's walls need (a
-        deep bin); the cell has none: unchanged."""
-        return T_world_grasp
-
     def extracted(self, scene, part) -> bool:
         """Whether a lifted part is out of whatever holds it (the drum)."""
         return True

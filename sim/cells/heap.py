@@ -18,7 +18,6 @@ import numpy as np
 from binpick.sim.catalog import part_type
 from binpick.sim.cells.base import DropBox, DropBoxTarget, Workcell, add_open_box, env_geom
 from binpick.sim.cells.tray import BIN_CENTER, BIN_FLOOR_Z, BIN_SIZE, BIN_WALL_HEIGHT, RELEASE_Z
-from binpick.sim.poses import DOWN, limit_tilt, tilt_deg, tool_pose
 
 KLT_CENTER = np.array([0.46, 0.0])
 KLT_RIM_INNER = (0.40, 0.30)  # m, inner x, y at the rim
@@ -32,7 +31,6 @@ POUR_BOTTOM_M = 0.03  # m above the floor: the lowest layer of the pour
 POUR_TOP_M = 0.40  # m above the floor: the highest (the column's height sets how many parts fit)
 POUR_GAP = 0.003  # m between the bounding spheres of neighbours in the pour column
 RIM_CLEARANCE_M = 0.04  # the tool tip starts its approach, and ends its lift, this far above the rim
-PALM_CLEARANCE_M = 0.065  # m: a tilted tool's axis crosses the rim's height this far inside it (half the palm)
 
 
 def klt_floor_inner() -> tuple[float, float]:
@@ -93,25 +91,6 @@ class HeapCell(DropBoxTarget, Workcell):
         add_drafted_box(spec.worldbody, "klt", self.pick_centre, [0.18, 0.32, 0.62, 1])
         add_open_box(spec.worldbody, "drop_bin", BIN_CENTER, BIN_SIZE, BIN_WALL_HEIGHT, BIN_FLOOR_Z, BIN_FLOOR_Z,
                      [0.55, 0.33, 0.17, 1])
-
-    def steer_clear(self, T_world_grasp: np.ndarray) -> np.ndarray:
-        """Less tilt where the tilted tool would meet a wall: the tool axis must cross the height where the
-        approach starts (approach_clearance_z) at least PALM_CLEARANCE_M inside the rim; straight down as the
-        last resort (the pose is kept, the tilt halved until it clears)."""
-        approach = T_world_grasp[:3, 2]
-        if tilt_deg(approach) < 1e-6:
-            return T_world_grasp
-        position, jaw = T_world_grasp[:3, 3], T_world_grasp[:3, 0]
-        limit = np.array(KLT_RIM_INNER) / 2 - PALM_CLEARANCE_M
-        tilt = tilt_deg(approach)
-        while tilt > 0.5:
-            a = limit_tilt(approach, tilt)
-            rise = self.approach_clearance_z - position[2]
-            top = position[:2] - a[:2] * rise / max(-a[2], 1e-6)
-            if np.all(np.abs(top - self.pick_centre) <= limit):
-                return tool_pose(position, a, jaw)
-            tilt /= 2
-        return tool_pose(position, DOWN, jaw)
 
     def in_pick_area(self, point) -> bool:
         c, (hx, hy) = self.pick_centre, KLT_RIM_INNER
