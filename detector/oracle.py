@@ -74,27 +74,45 @@ class OracleProposer:
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def _blocked(self, label: PartLabel, angle: float, frame: Observation, seg: np.ndarray,
-                 approach: np.ndarray | None = None) -> float:
-        """How badly the fingers are blocked at this jaw angle (coming in along `approach`, None: straight
-        down), in [0, 1].
+    def _blocked(self, label: PartLabel, angles, frame: Observation, seg: np.ndarray,
+                 approach: np.ndarray | None = None) -> tuple[float, float]:
+        """(how badly the gripper is blocked, in [0, 1], jaw angle) at the least blocked of `angles`, coming in
+        along `approach` (None: straight down): the minimum over the angles of _fingers_blocked, or 1 where
+        the palm would meet something (_palm_blocked; checked only for the angles that could win)."""
+        for blocked, angle in sorted((self._fingers_blocked(label, a, frame, seg, approach), a) for a in angles):
+            if blocked >= 1.0:
+                break
+            if not self._palm_blocked(label, angle, frame, approach):
+                return blocked, angle
+        return 1.0, float(min(angles))
+
+    @staticmethod
+    def _jaw(label: PartLabel, angle: float, frame: Observation, approach) -> tuple[np.ndarray, float]:
+        """(the jaw axis, world; the grasp centre's height along -approach, m) at this jaw angle."""
+        jaw = horizontal_axis(label.center_uv, angle, label.center_depth, frame.K, frame.T_world_camera)
+        if approach is None:
+            return jaw, float(label.grasp_point_world[2])
+        jaw = jaw - (jaw @ approach) * approach
+        return jaw / np.linalg.norm(jaw), float(label.grasp_point_world @ -approach)
+
+    def _palm_blocked(self, label: PartLabel, angle: float, frame: Observation, approach) -> bool:
+        """Whether the palm would meet a wall (or a taller neighbour) before the fingertips reach the part."""
+        jaw, centre_h = self._jaw(label, angle, frame, approach)
+        tops = column_tops(frame, label.grasp_point_world, jaw, 0.0, PALM_M[0], PALM_M[1], approach=approach)
+        return max(tops) > centre_h + PALM_ABOVE_TIP_M
+
+    def _fingers_blocked(self, label: PartLabel, angle: float, frame: Observation, seg: np.ndarray,
+                         approach: np.ndarray | None = None) -> float:
+        """How badly the fingers are blocked at this jaw angle, in [0, 1].
 
         1 if either finger column holds something standing higher than the part
         (a tray wall), else the fraction of the footprints covered by other parts."""
-        jaw = horizontal_axis(label.center_uv, angle, label.center_depth, frame.K, frame.T_world_camera)
-        centre_h = label.grasp_point_world[2]
-        if approach is not None:
-            jaw = jaw - (jaw @ approach) * approach
-            jaw /= np.linalg.norm(jaw)
-            centre_h = float(label.grasp_point_world @ -approach)
+        jaw, centre_h = self._jaw(label, angle, frame, approach)
         inner = label.width_m / 2 + JAW_MARGIN_M - FINGER_SLACK_M
         tops = column_tops(frame, label.grasp_point_world, jaw, inner, inner + FINGER_M[0] + 2 * FINGER_SLACK_M,
                            FINGER_M[1] + 2 * FINGER_SLACK_M, approach=approach)
         if max(tops) > centre_h + TALLER_M:
             return 1.0
-        if max(column_tops(frame, label.grasp_point_world, jaw, 0.0, PALM_M[0], PALM_M[1], approach=approach)) > \
-                centre_h + PALM_ABOVE_TIP_M:
-            return 1.0  # the palm would meet a wall (or a taller neighbour) before the fingertips reach the part
         H, W = frame.shape
         px_per_m = frame.K[0, 0] / label.center_depth
         reach = (inner + FINGER_M[0] / 2) * px_per_m
@@ -128,7 +146,7 @@ class OracleProposer:
                 if observation.max_tilt_deg > 0:
                     approach = part_approach(scene, label.instance, observation.max_tilt_deg)
                 angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
-                blocked, angle = min((self._blocked(label, a, view, truth.seg, approach), a) for a in angles)
+                blocked, angle = self._blocked(label, angles, view, truth.seg, approach)
             score = label.visibility - 2.0 * blocked + self.rng.uniform(0.0, TIE_BREAK)
             uv = label.center_uv + (self.rng.normal(0.0, self.noise_px, 2) if self.noise_px else 0.0)
             candidates.append(GraspCandidate(
