@@ -336,3 +336,35 @@ def test_report_puts_ablated_models_beside_the_full_one(tmp_path):
     rows = [line for line in table.splitlines() if line.startswith("| soe")]
     assert [r.split(" | ")[0] for r in rows] == ["| soe-yolov8-n", "| soe-yolov8-n w/o fusion"]
     assert (tmp_path / "rep" / "ablation.csv").is_file()
+
+
+def test_fine_tuning_starts_from_the_shipped_weights_and_checks_they_fit(tmp_path):
+    from binpick.detector.weights_file import WEIGHTS_DIR
+    from binpick.detector.yolo.train import TrainConfig, train
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig, scene_config
+
+    data = tmp_path / "heap"
+    heap = scene_config("heap-v0").replace(parts=12, width=128, height=96)
+    generate(DatagenSpec(scene="heap-v0", scene_config=heap, frames=6, seed=1), data, progress=False)
+    shipped = WEIGHTS_DIR / "yolov8-n.pt"
+    cfg = TrainConfig(model="yolov8-n", data=str(data), out=str(tmp_path / "ft"), epochs=1, batch=2, crop=64,
+                      iters=1, val_frames=1, init=str(shipped))
+    train(cfg, progress=False)
+    tuned = load_weights(tmp_path / "ft" / "best.pt")
+    start = load_weights(shipped)
+    assert tuned.cfg.class_ids == start.cfg.class_ids  # the shipped network's classes, not only the data's
+    assert tuned.weights_extra["initial_weights"]["path"] == str(shipped)
+    changed = [k for k, v in tuned.state_dict().items() if v.is_floating_point()
+               and not torch.equal(v, start.state_dict()[k])]
+    assert changed, "one step of fine-tuning moves the weights"
+    with pytest.raises(ValueError, match="holds another network than --model yolov8-p2-n"):
+        train(dataclasses.replace(cfg, model="yolov8-p2-n", out=str(tmp_path / "bad")), progress=False)
+    household = tmp_path / "household"
+    generate(DatagenSpec(scene="household-v0", scene_config=SceneConfig(workcell="table", parts=2, width=128,
+                                                                       height=96, camera_mount="wrist", fovy=58.0,
+                                                                       tray_size=(0.5, 0.4),
+                                                                       part_types=("cup", "stick")),
+                         frames=4, seed=1), household, progress=False)
+    with pytest.raises(ValueError, match="detects no"):
+        train(dataclasses.replace(cfg, data=(str(household),), out=str(tmp_path / "bad2")), progress=False)

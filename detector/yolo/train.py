@@ -5,6 +5,7 @@ CSV log and PNG plots.  Seeded: the same config trains the same weights."""
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,9 @@ class TrainConfig:
     val splits validate).  soe: SOEConfig fields to change (the ablation), soe-yolov8 only.
     crop: training crop size, px.  iters: batches per epoch (None: one pass over the train
     frames).  pairs: consecutive-frame pairs per batch where the data has sequences (the
-    images of L_cons; every model sees them).  patience: epochs without a better fitness."""
+    images of L_cons; every model sees them).  patience: epochs without a better fitness.  init: a weights
+    file to start from (fine-tuning): the network and its classes are that file's (the data's classes
+    must be among them; `model` and `soe` must match it)."""
 
     model: str
     data: tuple[str, ...]
@@ -52,6 +55,7 @@ class TrainConfig:
     patience: int = 10
     val_frames: int = 40
     seed: int = 0
+    init: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "data", tuple(str(d) for d in ([self.data] if isinstance(self.data, str)
@@ -72,7 +76,10 @@ class TrainConfig:
         return ModelConfig.from_name(self.model, soe=SOEConfig(**self.soe), **kw)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if d["init"] is None:  # configs recorded before the option existed keep resuming
+            del d["init"]
+        return d
 
 
 def _param_groups(model: torch.nn.Module, weight_decay: float):
@@ -103,16 +110,41 @@ def validate(model: Detector, roots: list[Path], split: str, limit: int) -> dict
     return {k: m[k] for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small")}
 
 
+def _initial_model(cfg: TrainConfig, data_class_ids: tuple[int, ...]) -> Detector:
+    """The network of cfg.init, in training mode, checked against the run: the same model and S0 options, and
+    every class of the data among its classes."""
+    from binpick.detector.weights_file import load_weights
+    from binpick.sim.classes import CLASS_NAMES
+
+    model = load_weights(Path(cfg.init))
+    want = cfg.model_config(num_classes=model.cfg.num_classes, class_ids=model.cfg.class_ids)
+    if want.to_dict() != model.cfg.to_dict():
+        raise ConfigError(f"--init {cfg.init} holds another network than --model {cfg.model} with these options; "
+                          "fine-tune it with its own --model and --soe-set")
+    missing = sorted(set(data_class_ids) - set(model.cfg.class_ids))
+    if missing:
+        raise ConfigError(f"--init {cfg.init} detects no {', '.join(CLASS_NAMES[c] for c in missing)}, which the data "
+                          "labels; fine-tune on data of its classes or train from the start")
+    model.weights_extra = {}
+    return model.float().train()
+
+
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     class_ids = dataset_class_ids(roots)
-    model_cfg = cfg.model_config(num_classes=len(class_ids), class_ids=class_ids)
-    model = Detector(model_cfg)
+    if cfg.init is not None:
+        model = _initial_model(cfg, class_ids)
+        model_cfg, class_ids = model.cfg, model.cfg.class_ids
+    else:
+        model_cfg = cfg.model_config(num_classes=len(class_ids), class_ids=class_ids)
+        model = Detector(model_cfg)
     opt = torch.optim.SGD(_param_groups(model, cfg.weight_decay), lr=cfg.lr0, momentum=cfg.momentum, nesterov=True)
     training_data = dataset.training_record([(r, f) for r in roots for f in dataset.split_ids(r, "train")])
     samples = DetectionSamples(roots, "train", class_ids, crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed)
+    initial = {} if cfg.init is None else {
+        "initial_weights": {"path": cfg.init, "sha256": hashlib.sha256(Path(cfg.init).read_bytes()).hexdigest()}}
     for root in roots:
         if not dataset.split_ids(root, "val"):
             raise dataset.DatasetError(f"{root} has no validation frames; make more frames or change --splits")
@@ -136,7 +168,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
 
     def save_best(epoch: int, metrics: dict) -> None:
         save_weights(model, out / "best.pt", {"epoch": epoch + 1, **metrics, "train_config": cfg.to_dict(),
-                                              "training_data": training_data})
+                                              "training_data": training_data, **initial})
 
     history, best = fit(out, cfg.to_dict(), model, opt, samples.rng, epochs=cfg.epochs, iters=iters, lr_at=lr_at,
                         batch_loss=batch_loss, evaluate=evaluate, keep=lambda fitness, best: fitness > best,

@@ -39,6 +39,8 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", type=_limit("batch"), default=8)
     p.add_argument("--imgsz", type=_limit("crop"), default=320,
                    help="training crop size, px (inference runs at full size)")
+    p.add_argument("--init", default=None, metavar="WEIGHTS",
+                   help="YOLO family: start from this weights file (fine-tuning; its classes must cover the data's)")
     p.add_argument("--iters", type=_limit("iters"), default=None, help="batches per epoch (default: one pass)")
     add_seed(p, "training seed")
     add_resume(p, "training run")
@@ -51,8 +53,8 @@ def run(args) -> int:
     if args.model == "msgd":
         from binpick.detector.msgd.train import MSGDTrainConfig, train_msgd
 
-        if args.soe_sets:
-            raise ConfigError("--soe-set belongs to --model soe-yolov8-n|s")
+        if args.soe_sets or args.init:
+            raise ConfigError("--soe-set belongs to --model soe-yolov8-n|s, --init to the YOLO family")
         options = {k: bool_or_number(k, v, "--msgd-set") for k, v in pairs(args.msgd_sets, "--msgd-set").items()}
         cfg = MSGDTrainConfig(data=data, out=str(args.out), msgd=options, epochs=args.epochs, iters=args.iters or 60,
                               batch=args.batch, crop=args.imgsz, folds=args.folds, fold=args.fold,
@@ -66,7 +68,7 @@ def run(args) -> int:
         soe = {k: bool_or_number(k, v, "--soe-set") for k, v in pairs(args.soe_sets, "--soe-set").items()}
         cfg = TrainConfig(model=args.model, data=data, out=str(args.out), epochs=args.epochs, batch=args.batch,
                           crop=args.imgsz, iters=args.iters, seed=args.seed, soe=soe, pairs=args.pairs,
-                          val_frames=args.val_frames)
+                          val_frames=args.val_frames, init=args.init)
         trainer = train
     for root in args.data:
         dataset.read_splits(root)
