@@ -44,6 +44,7 @@ class ClassicalProposer:
 
     def propose(self, frame: Observation) -> list[GraspCandidate]:
         height = support_heights(frame, self.seed)
+        max_tilt = getattr(frame, "max_tilt_deg", 0.0)  # a bare Frame (a recorded one) says nothing: top-down
         tall = cv2.dilate((height > self.max_height).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
         fg = ((height > self.min_height) & ~tall).astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
@@ -58,7 +59,7 @@ class ClassicalProposer:
                 continue  # the foot of a tray wall, seen in perspective
             g = mask_grasp(frame, height, mask)
             score = (1.0 if g.clearance > -0.002 else 0.2) + 1e-4 * area
-            approach = surface_approach(frame, mask, g.shape_class == "washer") if frame.max_tilt_deg > 0 else None
+            approach = surface_approach(frame, mask, g.shape_class == "washer", max_tilt) if max_tilt > 0 else None
             out.append(GraspCandidate(u=g.u, v=g.v, angle=g.angle, width_px=g.width_px, score=score,
                                       class_id=CLASS_NAMES.index(g.shape_class),
                                       box=(int(x), int(y), int(x + w), int(y + h)),
@@ -82,8 +83,8 @@ class MaskGrasp:
 TILT_MIN_DEG = 3.0  # a part this close to lying flat is taken straight down
 
 
-def surface_approach(frame: Observation, mask: np.ndarray, disc: bool) -> np.ndarray | None:
-    """The approach a part's depth asks for (unit, world; None: straight down), at most frame.max_tilt_deg from
+def surface_approach(frame: Observation, mask: np.ndarray, disc: bool, max_tilt_deg: float) -> np.ndarray | None:
+    """The approach a part's depth asks for (unit, world; None: straight down), at most max_tilt_deg from
     straight down: the principal axes of its points (lifted from depth) give, for a disc, the normal of its face
     (approached against it) and, for an axial part, its axis (approached square to it, nearest straight down)."""
     vv, uu = np.nonzero(mask)
@@ -98,7 +99,7 @@ def surface_approach(frame: Observation, mask: np.ndarray, disc: bool) -> np.nda
     else:
         approach = DOWN - (DOWN @ axes[0]) * axes[0]
         approach /= np.linalg.norm(approach)
-    return None if tilt_deg(approach) < TILT_MIN_DEG else limit_tilt(approach, frame.max_tilt_deg)
+    return None if tilt_deg(approach) < TILT_MIN_DEG else limit_tilt(approach, max_tilt_deg)
 
 
 def support_heights(frame: Observation, seed: int = 0) -> np.ndarray:

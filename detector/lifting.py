@@ -86,8 +86,9 @@ def lift(candidate: GraspCandidate, frame: Observation, config: LiftConfig = Lif
     jaw = horizontal_axis(c, candidate.angle, depth_c, frame.K, frame.T_world_camera)
     f = frame.K[0, 0]
     width_m = candidate.width_px * depth_c / f
-    if candidate.approach is not None and frame.max_tilt_deg > 0 and tilt_deg(candidate.approach) > 0:
-        approach = limit_tilt(candidate.approach, frame.max_tilt_deg)  # no further than the cell allows
+    max_tilt = getattr(frame, "max_tilt_deg", 0.0)  # a bare Frame (a recorded one) says nothing: top-down
+    if candidate.approach is not None and max_tilt > 0 and tilt_deg(candidate.approach) > 0:
+        approach = limit_tilt(candidate.approach, max_tilt)  # no further than the cell allows
         return _lift_tilted(centre, jaw, approach, width_m, frame, config)
     # Each pad lands on the highest surface in its column (perspective-correct, from depth).
     inner = width_m / 2 + config.opening_margin
