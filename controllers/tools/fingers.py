@@ -74,36 +74,38 @@ class FingerAttempt(ToolAttempt):
         self.attempt.tilt_deg = round(tilt, 2) if tilt > 1e-6 else None
         check_reach(self.T_grasp[:3, 3])
         self.opening = min(robot.GRIPPER_STROKE, self.grasp.width_m + 2 * cfg.opening_margin)
-        self.T_pre = self.T_grasp.copy()
-        self.T_pre[:3, 3] += self.T_grasp[:3, 2] * -cfg.pregrasp_height
-        clear_z = self.cell.approach_clearance_z  # a deep box: start above its rim and come back up above it
-        if self.T_pre[2, 3] < clear_z:
-            self.T_pre[:3, 3] += self.T_grasp[:3, 2] * -(clear_z - self.T_pre[2, 3]) / max(-self.T_grasp[2, 2], 1e-6)
+        self.T_pre = self._pre_pose(self.T_grasp)
         self.scene.data.ctrl[self.scene.gripper_actuator] = self.opening
         self.T_lift = self.T_grasp.copy()
-        self.T_lift[2, 3] = max(self.T_lift[2, 3] + cfg.lift_height, clear_z)
+        self.T_lift[2, 3] = max(self.T_lift[2, 3] + cfg.lift_height, self.cell.approach_clearance_z)
         if self.moving:
             self.T_lift = self._intercept()
             self.intercepted = True
         else:
             motion.move(self.phase, self.T_pre, cfg.speed)
 
+    def _pre_pose(self, T_grasp: np.ndarray) -> np.ndarray:
+        """Where the approach starts: pregrasp_height back along the tool axis, and further where that is below
+        the cell's approach_clearance_z (a deep box: start above its rim)."""
+        T_pre, axis = T_grasp.copy(), T_grasp[:3, 2]
+        T_pre[:3, 3] -= axis * self.cfg.pregrasp_height
+        clear_z = self.cell.approach_clearance_z
+        if T_pre[2, 3] < clear_z:
+            T_pre[:3, 3] -= axis * (clear_z - T_pre[2, 3]) / max(-axis[2], 1e-6)
+        return T_pre
+
     def _clear_tilt(self, T_grasp: np.ndarray) -> np.ndarray:
-        """A tilted grasp with its tilt halved (down to straight down) until the arm at the grasp and at the
-        start of its approach touches no fixed part of the cell (IK, then a collision check of the pose)."""
+        """A tilted grasp with its tilt halved (straight down below half a degree) until the arm at the grasp and
+        at the start of its approach touches no fixed part of the cell (IK, then a collision check of the pose)."""
         tilt = tilt_deg(T_grasp[:3, 2])
-        if tilt < 1e-6:
-            return T_grasp
-        position, jaw, motion = T_grasp[:3, 3], T_grasp[:3, 0], self.motion
-        while True:
-            T = tool_pose(position, limit_tilt(T_grasp[:3, 2], tilt), jaw) if tilt > 0.5 else tool_pose(
-                position, DOWN, jaw)
-            T_pre = T.copy()
-            T_pre[:3, 3] -= T[:3, 2] * max(self.cfg.pregrasp_height, self.cell.approach_clearance_z - position[2])
-            poses = [self.ex.ik.solve(X, motion.q_arm, q_posture=motion.q_arm) for X in (T, T_pre)]
-            if tilt <= 0.5 or all(r.converged and self.ex.contacts.arm_clear(r.q) for r in poses):
+        position, jaw, q = T_grasp[:3, 3], T_grasp[:3, 0], self.motion.q_arm
+        while tilt > 0.5:
+            T = tool_pose(position, limit_tilt(T_grasp[:3, 2], tilt), jaw)
+            poses = [self.ex.ik.solve(X, q, q_posture=q) for X in (T, self._pre_pose(T))]
+            if all(r.converged and self.ex.contacts.arm_clear(r.q) for r in poses):
                 return T
             tilt /= 2
+        return T_grasp if tilt < 1e-6 else tool_pose(position, DOWN, jaw)
 
     def approach(self) -> None:
         if not self.intercepted:
