@@ -61,6 +61,36 @@ def part_approach(scene, instance: int, max_tilt_deg: float) -> np.ndarray | Non
     return limit_tilt(approach, max_tilt_deg)
 
 
+STACKED_PENALTY = 0.5  # in a poured heap, a part lying on another ranks below the free ones
+
+
+def stacked_parts(scene) -> set[int]:
+    """The parts that rest on another where the closing fingers reach: a contact with another part below the
+    part's grasp point, within its grasp width (and the jaw's margin) of it horizontally (the fingers would take
+    both, as they do two stacked washers).  Contacts of a scratch copy of the state: sleeping parts have none."""
+    import mujoco
+
+    m = scene.model
+    scratch = mujoco.MjData(m)
+    scratch.qpos[:] = scene.data.qpos
+    mujoco.mj_kinematics(m, scratch)
+    mujoco.mj_collision(m, scratch)
+    owner = np.full(m.ngeom, -1)
+    for p in scene.parts:
+        owner[list(p.geom_ids)] = p.index
+    centres = {p.index: scene.part_point(p) for p in scene.parts if not p.deformable}
+    out = set()
+    for c in scratch.contact[: scratch.ncon]:
+        a, b = owner[c.geom[0]], owner[c.geom[1]]
+        if a < 0 or b < 0 or a == b:
+            continue
+        for upper in (int(a), int(b)):
+            centre, pt = centres[upper], scene.parts[upper].type
+            if c.pos[2] < centre[2] and np.hypot(*(c.pos[:2] - centre[:2])) < pt.grasp_width / 2 + JAW_MARGIN_M:
+                out.add(upper)
+    return out
+
+
 class OracleProposer:
     name = "oracle"
     privileged = True
@@ -135,6 +165,7 @@ class OracleProposer:
         view = dataclasses.replace(observation, K=truth.K, T_world_camera=truth.T_world_camera)
         scene = truth.scene
         suction = scene is not None and scene.tool == "suction"
+        stacked = stacked_parts(scene) if scene is not None and scene.cell.pours else set()
         candidates = []
         for label in truth.labels:
             if label.box is None or label.visibility < MIN_VISIBILITY:
@@ -147,6 +178,8 @@ class OracleProposer:
                     approach = part_approach(scene, label.instance, observation.max_tilt_deg)
                 angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
                 blocked, angle = self._blocked(label, angles, view, truth.seg, approach)
+            if label.instance in stacked:
+                blocked = max(blocked, STACKED_PENALTY)
             score = label.visibility - 2.0 * blocked + self.rng.uniform(0.0, TIE_BREAK)
             uv = label.center_uv + (self.rng.normal(0.0, self.noise_px, 2) if self.noise_px else 0.0)
             candidates.append(GraspCandidate(

@@ -11,6 +11,7 @@ from binpick.controllers.tools.base import ToolAttempt
 from binpick.sim import robot
 from binpick.sim.poses import DOWN, limit_tilt, tilt_deg, tool_down_pose, tool_pose
 
+APPROACH_SAMPLES = 5  # arm poses checked along a tilted approach, its start and the grasp among them
 IN_HAND_TOL_M = 0.01  # a held part that shifted this far in the hand has slipped
 
 
@@ -95,14 +96,23 @@ class FingerAttempt(ToolAttempt):
         return T_pre
 
     def _clear_tilt(self, T_grasp: np.ndarray) -> np.ndarray:
-        """A tilted grasp with its tilt halved (straight down below half a degree) until the arm at the grasp and
-        at the start of its approach touches no fixed part of the cell (IK, then a collision check of the pose)."""
+        """A tilted grasp with its tilt halved (straight down below half a degree) until the arm touches no
+        fixed part of the cell anywhere on its approach (IK, then a collision check of the pose, at
+        APPROACH_SAMPLES poses from the approach's start to the grasp)."""
         tilt = tilt_deg(T_grasp[:3, 2])
         position, jaw, q = T_grasp[:3, 3], T_grasp[:3, 0], self.motion.q_arm
         while tilt > 0.5:
             T = tool_pose(position, limit_tilt(T_grasp[:3, 2], tilt), jaw)
-            poses = [self.ex.ik.solve(X, q, q_posture=q) for X in (T, self._pre_pose(T))]
-            if all(r.converged and self.ex.contacts.arm_clear(r.q) for r in poses):
+            start = self._pre_pose(T)[:3, 3]
+            clear = True
+            for s in np.linspace(0.0, 1.0, APPROACH_SAMPLES):
+                X = T.copy()
+                X[:3, 3] = start + s * (position - start)
+                res = self.ex.ik.solve(X, q, q_posture=q)
+                if not (res.converged and self.ex.contacts.arm_clear(res.q)):
+                    clear = False
+                    break
+            if clear:
                 return T
             tilt /= 2
         return T_grasp if tilt < 1e-6 else tool_pose(position, DOWN, jaw)
