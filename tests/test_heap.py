@@ -145,3 +145,16 @@ def test_the_oracle_approaches_a_tilted_pin_square_to_its_axis():
             tilted.append(a)
             assert abs(a @ axis) < 1e-6 or np.degrees(np.arcsin(abs(axis[2]))) > 30.0  # square, unless clipped
     assert len(tilted) >= 3, "some pins of a poured heap lie tilted"
+
+
+def test_a_washer_lying_on_another_is_stacked_and_the_one_beneath_is_not():
+    from binpick.detector.oracle import stacked_parts
+
+    scene = make_scene(scene_config("heap-v0").replace(parts=3, part_types=("washer_M10",)))
+    scene.build(0)
+    centre = scene.cell.pick_centre
+    scene.place_part(0, centre, 0.0)
+    scene.place_part(1, centre + [0.001, 0.0], 0.0, drop=0.0025)  # on top of washer 0 (2 mm thick)
+    scene.place_part(2, centre + [0.08, 0.0], 0.0)  # apart
+    scene.settle()
+    assert stacked_parts(scene) == {1}
