@@ -91,16 +91,21 @@ def proposers(runs: list[dict]) -> str:
 
 
 def pairs(runs: list[dict]) -> str:
+    """Per scene, every two runs on the same trial seeds; a side is named by its proposer and, where the two
+    settings differ, its setting."""
     head = ["scene", "A", "B", "trials", "success A - B", "95% CI (Newcombe, paired)", "McNemar exact p", "verdict"]
     rows = []
-    for setting in dict.fromkeys(s["setting"] for s in runs):
-        here = sorted((s for s in runs if s["setting"] == setting), key=lambda s: -s["success_rate"])
+    for scene in dict.fromkeys(s["scene"] for s in runs):
+        here = sorted((s for s in runs if s["scene"] == scene), key=lambda s: -s["success_rate"])
         for a, b in itertools.combinations(here, 2):
             c = paired_comparison(run_rows(Path(a["dir"])), run_rows(Path(b["dir"])))
             lo, hi = c["ci95"]
-            verdict = {"A better": f"{_name(a)} better", "B better": f"{_name(b)} better"}.get(c["verdict"],
-                                                                                                "inconclusive")
-            rows.append([f"`{setting}`", _name(a), _name(b), c["n"], f"{100 * c['diff']:+.1f} pts",
+            same = a["setting"] == b["setting"]
+            name_a, name_b = (_name(a), _name(b)) if same else \
+                (f"{_name(a)} `{a['setting']}`", f"{_name(b)} `{b['setting']}`")
+            verdict = {"A better": f"{name_a} better", "B better": f"{name_b} better"}.get(c["verdict"],
+                                                                                            "inconclusive")
+            rows.append([f"`{a['setting'] if same else scene}`", name_a, name_b, c["n"], f"{100 * c['diff']:+.1f} pts",
                          f"{100 * lo:+.1f} to {100 * hi:+.1f}", f"{c['mcnemar_p']:.3f}", verdict])
     return markdown_table(head, rows)
 

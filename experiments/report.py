@@ -11,6 +11,7 @@ beside the full model of the same recipe.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from binpick.controllers.judge import Outcome
 from binpick.detector.plots import plt
 from binpick.experiments.metrics import summarize
 from binpick.experiments.results import run_rows
-from binpick.sim.config import SCENES
+from binpick.sim.config import OMITTED_AT_DEFAULT, SCENES, SceneConfig
 from binpick.sim.errors import ConfigError
 from binpick.sim.files import read_json, write_text_atomic
 
@@ -41,7 +42,8 @@ def setting(run_dir: Path, scene: str) -> str:
     if not path.is_file() or scene not in SCENES:
         return scene
     ran = _flat(read_json(path, "a run config").get("scene_config", {}))
-    default = _flat(SCENES[scene].to_dict())
+    ran = {name: getattr(SceneConfig(), name) for name in OMITTED_AT_DEFAULT} | ran  # left out where 0 / false
+    default = _flat(dataclasses.asdict(SCENES[scene]))
     changed = [f"{k}={','.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in ran.items()
                if k in default and default[k] != v]
     return f"{scene} [{'; '.join(changed)}]" if changed else scene

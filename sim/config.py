@@ -24,6 +24,7 @@ CAMERA_POSES = ("true", "estimated")
 MAX_BELT_SPEED = 0.2  # m/s: faster parts leave the reach before the arm can meet them
 MAX_PARTS = 40  # parts laid out in a tray, on a belt or a table
 MAX_HEAP_PARTS = 200  # parts poured into the heap cell's carrier
+OMITTED_AT_DEFAULT = ("occlusion", "one_type", "max_tilt_deg")  # left out of a recorded config where 0 / false
 MAX_OCCLUSION = 0.9  # share of a part's visible area: above it too little of the part is left to see
 
 
@@ -241,7 +242,7 @@ class SceneConfig:
             d["part_files_sha256"] = [digest(Path(p)) for p in self.part_files]
         else:
             del d["part_files"]
-        for name in ("occlusion", "one_type", "max_tilt_deg"):  # configs recorded before they existed keep their digest
+        for name in OMITTED_AT_DEFAULT:  # configs recorded before these options existed keep their digest
             if not d[name]:
                 del d[name]
         return d
