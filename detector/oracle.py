@@ -61,6 +61,8 @@ def part_approach(scene, instance: int, max_tilt_deg: float) -> np.ndarray | Non
     return limit_tilt(approach, max_tilt_deg)
 
 
+RETRY_PENALTY = 1.0  # the part an attempt just failed on, still in place, ranks below every other
+RETRY_SAME_M = 0.005  # the part proposed last counts as untouched within this of where it was
 STACKED_PENALTY = 0.5  # in a poured heap, a part lying on another ranks below the free ones
 
 
@@ -100,9 +102,11 @@ class OracleProposer:
             raise ConfigError(f"noise_px must be 0-100 px, got {noise_px}")
         self.noise_px = noise_px
         self.rng = np.random.default_rng(seed)
+        self.last_pick: tuple[int, np.ndarray] | None = None  # (instance, grasp point) proposed last, this scene
 
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
+        self.last_pick = None
 
     def _blocked(self, label: PartLabel, angles, frame: Observation, seg: np.ndarray,
                  approach: np.ndarray | None = None) -> tuple[float, float]:
@@ -180,6 +184,8 @@ class OracleProposer:
                 blocked, angle = self._blocked(label, angles, view, truth.seg, approach)
             if label.instance in stacked:
                 blocked = max(blocked, STACKED_PENALTY)
+            if self._failed_here(label):
+                blocked = max(blocked, RETRY_PENALTY)
             score = label.visibility - 2.0 * blocked + self.rng.uniform(0.0, TIE_BREAK)
             uv = label.center_uv + (self.rng.normal(0.0, self.noise_px, 2) if self.noise_px else 0.0)
             candidates.append(GraspCandidate(
@@ -188,4 +194,14 @@ class OracleProposer:
                 mask=(truth.seg == label.instance) if suction else None,
                 approach=None if approach is None else tuple(float(x) for x in approach),
             ))
-        return sorted(candidates, key=lambda c: -c.score)
+        ranked = sorted(candidates, key=lambda c: -c.score)
+        if ranked:
+            best = next(lab for lab in truth.labels if lab.instance == ranked[0].instance)
+            self.last_pick = (best.instance, np.array(best.grasp_point_world))
+        return ranked
+
+    def _failed_here(self, label: PartLabel) -> bool:
+        """Whether the part proposed last in this scene is still where it was: the attempt on it failed (in a
+        clutter-removal round, the next attempt then goes to another part first)."""
+        return self.last_pick is not None and label.instance == self.last_pick[0] and \
+            float(np.linalg.norm(np.asarray(label.grasp_point_world) - self.last_pick[1])) < RETRY_SAME_M
