@@ -158,3 +158,17 @@ def test_a_washer_lying_on_another_is_stacked_and_the_one_beneath_is_not():
     scene.place_part(2, centre + [0.08, 0.0], 0.0)  # apart
     scene.settle()
     assert stacked_parts(scene) == {1}
+
+
+def test_the_oracle_turns_to_another_part_when_the_one_it_proposed_is_still_in_place():
+    from binpick.controllers.attempt import perceive
+    from binpick.detector.oracle import OracleProposer
+
+    scene = _heap("heap-mixed-v0", 8, 4)
+    oracle = OracleProposer()
+    oracle.reset(1)
+    first = perceive(scene, oracle).candidates[0].instance
+    again = perceive(scene, oracle).candidates[0].instance  # nothing moved: the attempt on `first` failed
+    assert again != first
+    oracle.reset(1)  # a new scene forgets
+    assert perceive(scene, oracle).candidates[0].instance == first
