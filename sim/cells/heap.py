@@ -100,17 +100,10 @@ class HeapCell(DropBoxTarget, Workcell):
         """(centre, half-size) of the pour column over the carrier, world xy m."""
         return self.pick_centre.copy(), np.array(HOPPER_HALF)
 
-    def pour_lattice(self, part_types) -> tuple[float, np.ndarray, np.ndarray]:
-        """(pitch m, counts (nx, ny, layers), lowest cell's centre (x, y, z) world m) of the column the parts
-        are poured from: one part per cell of a cubic lattice over the hopper, its pitch the bounding sphere
-        of the largest of `part_types` (catalog names) and POUR_GAP."""
-        pitch = 2 * max(part_type(n).bounding_radius for n in part_types) + POUR_GAP
-        centre, half = self.hopper()
-        counts = np.array([*np.maximum(np.floor(2 * half / pitch), 1),
-                           np.floor((POUR_TOP_M - POUR_BOTTOM_M) / pitch) + 1], dtype=int)
-        first = np.array([*(centre - (counts[:2] - 1) * pitch / 2), self.floor_z + POUR_BOTTOM_M + pitch / 2])
-        return pitch, counts, first
-
     def pour_capacity(self, part_types) -> int:
-        """How many parts of `part_types` the pour column holds."""
-        return int(np.prod(self.pour_lattice(part_types)[1]))
+        """How many parts of `part_types` (catalog names) the pour column holds: as many as a cubic lattice over
+        the hopper from POUR_BOTTOM_M to POUR_TOP_M has cells, its pitch the bounding sphere of the largest type
+        and POUR_GAP (the pour itself is random, sim/layout.py; a full column tops out somewhat higher)."""
+        pitch = 2 * max(part_type(n).bounding_radius for n in part_types) + POUR_GAP
+        across = np.maximum(np.floor(2 * np.array(HOPPER_HALF) / pitch), 1)
+        return int(np.prod(across) * (np.floor((POUR_TOP_M - POUR_BOTTOM_M) / pitch) + 1))
