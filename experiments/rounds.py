@@ -12,6 +12,7 @@ of rounds.jsonl holding its attempts' rows, written when it ends, so a killed ru
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -163,8 +164,6 @@ _video_dir: Path | None = None
 def _init_worker(spec: RoundSpec, video_dir: Path | None) -> None:
     global _worker, _worker_error, _video_dir
     try:
-        import os
-
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         os.environ.setdefault("LP_NUM_THREADS", "1")
         _video_dir = video_dir
