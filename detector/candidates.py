@@ -83,12 +83,15 @@ class GraspPose:
 
     T_world_grasp: (4, 4) tool-centre-point pose at the grasp (tool z = approach
     direction, tool x = jaw axis).  width_m: part width across the jaw, m.
-    tool: "fingers" or "suction".
+    tool: "fingers" or "suction".  pivot: (3,) world point on the part the approach passes through (a tilted
+    grasp's centre, m); an executor that turns the approach turns it about this point, keeping the fingertips'
+    depth along it.  None: straight down (the position stays).
     """
 
     T_world_grasp: np.ndarray
     width_m: float
     tool: str = "fingers"
+    pivot: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.tool not in TOOLS:

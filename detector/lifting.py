@@ -119,4 +119,5 @@ def _lift_tilted(centre: np.ndarray, jaw: np.ndarray, approach: np.ndarray, widt
         support = centre_h - config.max_grasp_depth
     tip_h = max(support + config.tip_clearance, centre_h - config.max_grasp_depth)
     position = centre + (tip_h - centre_h) * up
-    return GraspPose(T_world_grasp=tool_pose(position, approach, jaw), width_m=float(width_m), tool="fingers")
+    return GraspPose(T_world_grasp=tool_pose(position, approach, jaw), width_m=float(width_m), tool="fingers",
+                     pivot=np.array(centre, dtype=float))

@@ -101,13 +101,19 @@ class FingerAttempt(ToolAttempt):
         APPROACH_SAMPLES poses from the approach's start to the grasp)."""
         tilt = tilt_deg(T_grasp[:3, 2])
         position, jaw, q = T_grasp[:3, 3], T_grasp[:3, 0], self.motion.q_arm
+        pivot = position if self.grasp.pivot is None else np.asarray(self.grasp.pivot, dtype=float)
+        depth = float((position - pivot) @ T_grasp[:3, 2])  # the fingertips' depth past the pivot, along the approach
+
+        def turned(approach: np.ndarray) -> np.ndarray:  # the grasp with this approach, turned about the pivot
+            return tool_pose(pivot + depth * approach, approach, jaw)
+
         while tilt > 0.5:
-            T = tool_pose(position, limit_tilt(T_grasp[:3, 2], tilt), jaw)
+            T = turned(limit_tilt(T_grasp[:3, 2], tilt))
             start = self._pre_pose(T)[:3, 3]
             clear = True
             for s in np.linspace(0.0, 1.0, APPROACH_SAMPLES):
                 X = T.copy()
-                X[:3, 3] = start + s * (position - start)
+                X[:3, 3] = start + s * (T[:3, 3] - start)
                 res = self.ex.ik.solve(X, q, q_posture=q)
                 if not (res.converged and self.ex.contacts.arm_clear(res.q)):
                     clear = False
@@ -115,7 +121,7 @@ class FingerAttempt(ToolAttempt):
             if clear:
                 return T
             tilt /= 2
-        return T_grasp if tilt < 1e-6 else tool_pose(position, DOWN, jaw)
+        return T_grasp if tilt < 1e-6 else turned(DOWN)
 
     def approach(self) -> None:
         if not self.intercepted:
