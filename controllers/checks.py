@@ -7,6 +7,7 @@ import numpy as np
 
 from binpick.controllers.judge import RISE_M, Failure, Outcome
 from binpick.sim import robot
+from binpick.sim.physics import contacts_at
 from binpick.sim.scene import Scene
 
 WORKSPACE_RADIUS_M = (0.2, 0.85)  # reachable distance of a grasp from the arm's base axis, both arms
@@ -33,6 +34,7 @@ class ContactMap:
             self.floor_geom[m.geom(name).id] = True
         self.left_geom = m.geom_bodyid == m.body("left_finger").id
         self.right_geom = m.geom_bodyid == m.body("right_finger").id
+        self._scratch = None  # arm_clear's MjData, made once
         self.part_of_geom = np.full(m.ngeom, -1)
         for p in scene.parts:
             self.part_of_geom[list(p.geom_ids)] = p.index
@@ -53,15 +55,12 @@ class ContactMap:
 
     def arm_clear(self, q_arm: np.ndarray) -> bool:
         """Whether the arm at joint angles q_arm (6,) rad, the rest of the scene as it is, touches no fixed
-        part of the workcell (a scratch copy of the state: the simulation is not changed)."""
-        import mujoco
-
-        m, scene = self.scene.model, self.scene
-        scratch = mujoco.MjData(m)
-        scratch.qpos[:] = scene.data.qpos
-        scratch.qpos[scene.arm_qadr] = q_arm
-        mujoco.mj_kinematics(m, scratch)
-        mujoco.mj_collision(m, scratch)
+        part of the workcell (sim.physics.contacts_at: the simulation is not changed)."""
+        scene = self.scene
+        qpos = scene.data.qpos.copy()
+        qpos[scene.arm_qadr] = q_arm
+        self._scratch = contacts_at(scene.model, qpos, self._scratch)
+        scratch = self._scratch
         g = scratch.contact.geom[: scratch.ncon]
         g = g[(g >= 0).all(axis=1)]
         return not any((self.robot_geom[a] & self.env_geom[b] & ~self.floor_geom[b]).any()

@@ -28,37 +28,7 @@ def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: 
     direction the fingers come in along (None: straight down); a tilted column is swept along it, `jaw` is
     then orthogonal to it, and its "heights" are positions along -approach (world m, as z is for straight down).
     """
-    if approach is not None:
-        return _tilted_column_tops(frame, centre, jaw, inner, outer, across, np.asarray(approach, dtype=float))
-    side_axis = np.cross([0.0, 0.0, 1.0], jaw)
-    H, W = frame.shape
-    tops = []
-    for sign in (1.0, -1.0):
-        corners = np.array([centre + sign * a * jaw + b * side_axis
-                            for a in (inner, outer) for b in (-across / 2, across / 2)])
-        corners = np.vstack([corners, corners + [0.0, 0.0, COLUMN_HEIGHT]])
-        uv, _ = project(corners, frame.K, frame.T_world_camera)
-        u0, v0 = np.floor(uv.min(axis=0)).astype(int)
-        u1, v1 = np.ceil(uv.max(axis=0)).astype(int)
-        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, W - 1), min(v1, H - 1)
-        if u1 < u0 or v1 < v0:
-            tops.append(-np.inf)
-            continue
-        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
-        depth = frame.depth[v0:v1 + 1, u0:u1 + 1].ravel()
-        ok = np.isfinite(depth) & (depth > 0)
-        pts = backproject(np.column_stack([uu.ravel(), vv.ravel()])[ok], depth[ok], frame.K, frame.T_world_camera)
-        rel = pts[:, :2] - centre[:2]
-        along = sign * rel @ jaw[:2]
-        side = rel @ side_axis[:2]
-        inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
-        tops.append(float(np.percentile(pts[inside, 2], TOP_QUANTILE)) if inside.any() else -np.inf)
-    return tops[0], tops[1]
-
-
-def _tilted_column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: float, outer: float,
-                        across: float, approach: np.ndarray) -> tuple[float, float]:
-    up = -approach
+    up = np.array([0.0, 0.0, 1.0]) if approach is None else -np.asarray(approach, dtype=float)
     side_axis = np.cross(up, jaw)
     H, W = frame.shape
     tops = []
@@ -77,8 +47,11 @@ def _tilted_column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray,
         depth = frame.depth[v0:v1 + 1, u0:u1 + 1].ravel()
         ok = np.isfinite(depth) & (depth > 0)
         pts = backproject(np.column_stack([uu.ravel(), vv.ravel()])[ok], depth[ok], frame.K, frame.T_world_camera)
-        rel = pts - centre
-        along, side = sign * rel @ jaw, rel @ side_axis
+        if approach is None:  # in the horizontal plane, as the recorded rows were computed
+            rel, jaw_, side_, heights = pts[:, :2] - centre[:2], jaw[:2], side_axis[:2], pts[:, 2]
+        else:
+            rel, jaw_, side_, heights = pts - centre, jaw, side_axis, pts @ up
+        along, side = sign * rel @ jaw_, rel @ side_
         inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
-        tops.append(float(np.percentile(pts[inside] @ up, TOP_QUANTILE)) if inside.any() else -np.inf)
+        tops.append(float(np.percentile(heights[inside], TOP_QUANTILE)) if inside.any() else -np.inf)
     return tops[0], tops[1]

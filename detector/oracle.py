@@ -26,6 +26,7 @@ from binpick.sim.camera import horizontal_axis
 from binpick.sim.errors import ConfigError
 from binpick.sim.labels import PartLabel
 from binpick.sim.observation import Observation, Truth
+from binpick.sim.physics import contacts_at
 from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
 from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
@@ -69,14 +70,10 @@ STACKED_PENALTY = 0.5  # in a poured heap, a part lying on another ranks below t
 def stacked_parts(scene) -> set[int]:
     """The parts that rest on another where the closing fingers reach: a contact with another part below the
     part's grasp point, within its grasp width (and the jaw's margin) of it horizontally (the fingers would take
-    both, as they do two stacked washers).  Contacts of a scratch copy of the state: sleeping parts have none."""
-    import mujoco
-
+    both, as they do two stacked washers).  Contacts of a scratch state (sim.physics.contacts_at): the scene's
+    sleeping parts have none of their own."""
     m = scene.model
-    scratch = mujoco.MjData(m)
-    scratch.qpos[:] = scene.data.qpos
-    mujoco.mj_kinematics(m, scratch)
-    mujoco.mj_collision(m, scratch)
+    scratch = contacts_at(m, scene.data.qpos)
     owner = np.full(m.ngeom, -1)
     for p in scene.parts:
         owner[list(p.geom_ids)] = p.index

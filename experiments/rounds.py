@@ -12,7 +12,6 @@ of rounds.jsonl holding its attempts' rows, written when it ends, so a killed ru
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +28,7 @@ from binpick.experiments import results
 from binpick.experiments.limits import MAX_WORKERS
 from binpick.experiments.metrics import wilson_interval
 from binpick.experiments.video import TrialVideo
-from binpick.experiments.workers import LOCAL, Backend, parallel
+from binpick.experiments.workers import LOCAL, Backend, one_thread_per_worker, parallel
 from binpick.sim import files
 from binpick.sim.config import SceneConfig
 from binpick.sim.errors import ConfigError, SimulationInvalid
@@ -164,8 +163,7 @@ _video_dir: Path | None = None
 def _init_worker(spec: RoundSpec, video_dir: Path | None) -> None:
     global _worker, _worker_error, _video_dir
     try:
-        os.environ.setdefault("OMP_NUM_THREADS", "1")
-        os.environ.setdefault("LP_NUM_THREADS", "1")
+        one_thread_per_worker()
         _video_dir = video_dir
         _worker = RoundRunner(spec)
     except BaseException as e:  # handed on by the first task (an initializer that raises restarts forever)

@@ -27,7 +27,7 @@ from binpick.experiments.limits import MAX_TRIALS, MAX_WORKERS
 from binpick.experiments.metrics import format_table, summarize
 from binpick.experiments.overlap import warn_overlap
 from binpick.experiments.video import TrialVideo
-from binpick.experiments.workers import LOCAL, Backend, parallel
+from binpick.experiments.workers import LOCAL, Backend, one_thread_per_worker, parallel
 from binpick.sim import files
 from binpick.sim.cells import make_workcell
 from binpick.sim.config import SceneConfig, scene_key
@@ -169,10 +169,7 @@ def _init_worker(spec: TrialSpec, video_dir: Path | None = None, video_count: in
 def _start_worker(spec: TrialSpec, video_dir: Path | None, video_count: int) -> None:
     global _worker, _video_dir, _video_count
     _video_dir, _video_count = video_dir, video_count
-    # One thread per worker process: workers already fill the cores, and oversubscribed
-    # OpenMP threads (torch) or llvmpipe threads slow everything down many times over.
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    one_thread_per_worker()
     _worker = TrialRunner(spec)
 
 

@@ -22,6 +22,13 @@ SHUTDOWN_WAIT_S = 30.0  # a worker still running this long after the pool's end 
 PARENT_CHECK_S = 1.0  # how often a worker looks whether the run that started it is still alive
 
 
+def one_thread_per_worker() -> None:
+    """In a worker process: one OpenMP (torch) and one llvmpipe thread.  Workers already fill the cores, and
+    oversubscribed threads slow everything down many times over."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+
+
 @dataclass(frozen=True)
 class Backend:
     """Where worker processes run: "local" (spawned processes of this machine) or "ray" (Ray actors;

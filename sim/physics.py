@@ -21,6 +21,17 @@ def step_physics(m: mujoco.MjModel, d: mujoco.MjData, steps: int, when: str) -> 
         raise SimulationInvalid(f"simulation failed while {when}: {str(e).splitlines()[0]}") from None
 
 
+def contacts_at(m: mujoco.MjModel, qpos: np.ndarray, scratch: mujoco.MjData | None = None) -> mujoco.MjData:
+    """The contacts the model has at joint positions qpos (kinematics and collision detection only), in a scratch
+    MjData (`scratch`, or a new one): the simulation's own data is not touched, and sleeping bodies, which have no
+    contacts of their own, are awake there."""
+    scratch = mujoco.MjData(m) if scratch is None else scratch
+    scratch.qpos[:] = qpos
+    mujoco.mj_kinematics(m, scratch)
+    mujoco.mj_collision(m, scratch)
+    return scratch
+
+
 def check_simulation(m: mujoco.MjModel, d: mujoco.MjData, when: str) -> None:
     """Raise SimulationInvalid where the state is non-finite or MuJoCo warned (it then resets the state
     itself, which would otherwise pass for parts at rest)."""
