@@ -18,7 +18,7 @@ import numpy as np
 from binpick.detector.candidates import GraspCandidate
 from binpick.detector.classical.angle import pca_angle_of
 from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
-from binpick.detector.footprint import column_tops
+from binpick.detector.footprint import column_tops_many
 from binpick.sim.camera import backproject, horizontal_axis
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
@@ -127,8 +127,11 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> Mask
     t, s = rel @ along, rel @ across
     length = t.max() - t.min()
     bins = np.round(t - t.min()).astype(int)
-    widths = np.array([np.ptp(s[bins == b]) + 1 if (bins == b).any() else 0 for b in range(bins.max() + 1)])
-    widths = widths[widths > 0]
+    widest, narrowest = np.full(bins.max() + 1, -np.inf), np.full(bins.max() + 1, np.inf)
+    np.maximum.at(widest, bins, s)
+    np.minimum.at(narrowest, bins, s)
+    filled = np.bincount(bins) > 0
+    widths = widest[filled] - narrowest[filled] + 1  # px across the axis, per 1-px step along it
     width_px = float(widths.max())
     if has_hole:
         cls = "washer"
@@ -142,12 +145,9 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> Mask
     part_top_z = centre[2] + float(heights.max() - np.median(heights))  # centre lies on the median surface
     angles = FREE_ANGLES if has_hole else [(axis + np.pi / 2) % np.pi]
     inner = width_px * depth_c / frame.K[0, 0] / 2 + JAW_MARGIN_M - 0.002
-    best = None
-    for a in angles:
-        jaw = horizontal_axis((u, v), a, depth_c, frame.K, frame.T_world_camera)
-        tops = column_tops(frame, centre, jaw, inner, inner + FINGER_M[0], FINGER_M[1])
-        clearance = float(part_top_z - max(tops)) if np.isfinite(max(tops)) else 1.0
-        if best is None or clearance > best[0]:
-            best = (clearance, a)
-    clearance, angle = best
+    jaws = np.array([horizontal_axis((u, v), a, depth_c, frame.K, frame.T_world_camera) for a in angles])
+    highest = column_tops_many(frame, centre, jaws, inner, inner + FINGER_M[0], FINGER_M[1]).max(axis=1)
+    clearances = [float(part_top_z - top) if np.isfinite(top) else 1.0 for top in highest]
+    best = int(np.argmax(clearances))  # the first of equals, as the angles are listed
+    clearance, angle = clearances[best], angles[best]
     return MaskGrasp(u=u, v=v, angle=float(angle), width_px=width_px, shape_class=cls, clearance=clearance)

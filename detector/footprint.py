@@ -16,6 +16,7 @@ from binpick.sim.observation import Observation
 COLUMN_HEIGHT = 0.06  # m: the camera may see a column's contents up to this far above its foot
 TOP_QUANTILE = 97.5  # percent: a column's top is this quantile of its heights, robust to depth noise (the
 # maximum of a few hundred noisy readings stands ~3 sigma high), still catching a wall that covers 1/40 of it
+SIGNS = (1.0, -1.0)  # the two fingers, along +jaw and -jaw
 
 
 def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: float, outer: float,
@@ -28,30 +29,62 @@ def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: 
     direction the fingers come in along (None: straight down); a tilted column is swept along it, `jaw` is
     then orthogonal to it, and its "heights" are positions along -approach (world m, as z is for straight down).
     """
+    tops = column_tops_many(frame, centre, np.asarray(jaw, dtype=float)[None], inner, outer, across, approach)[0]
+    return float(tops[0]), float(tops[1])
+
+
+def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, inner: float, outer: float,
+                     across: float, approach: np.ndarray | None = None) -> np.ndarray:
+    """column_tops for several jaw axes about one centre: (A, 2) tops (+jaw finger, -jaw finger) for jaws (A, 3).
+
+    Each column keeps the pixels of its own window (the bounding box of its prism, COLUMN_HEIGHT tall, in the
+    image), as one column alone would; the depth of the windows' union is lifted to world points once."""
     up = np.array([0.0, 0.0, 1.0]) if approach is None else -np.asarray(approach, dtype=float)
-    side_axis = np.cross(up, jaw)
     H, W = frame.shape
-    tops = []
-    for sign in (1.0, -1.0):
-        corners = np.array([centre + sign * a * jaw + b * side_axis
-                            for a in (inner, outer) for b in (-across / 2, across / 2)])
-        corners = np.vstack([corners, corners + COLUMN_HEIGHT * up])
-        uv, _ = project(corners, frame.K, frame.T_world_camera)
-        u0, v0 = np.floor(uv.min(axis=0)).astype(int)
-        u1, v1 = np.ceil(uv.max(axis=0)).astype(int)
-        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, W - 1), min(v1, H - 1)
-        if u1 < u0 or v1 < v0:
-            tops.append(-np.inf)
-            continue
-        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
-        depth = frame.depth[v0:v1 + 1, u0:u1 + 1].ravel()
-        ok = np.isfinite(depth) & (depth > 0)
-        pts = backproject(np.column_stack([uu.ravel(), vv.ravel()])[ok], depth[ok], frame.K, frame.T_world_camera)
-        if approach is None:  # in the horizontal plane, as the recorded rows were computed
-            rel, jaw_, side_, heights = pts[:, :2] - centre[:2], jaw[:2], side_axis[:2], pts[:, 2]
-        else:
-            rel, jaw_, side_, heights = pts - centre, jaw, side_axis, pts @ up
-        along, side = sign * rel @ jaw_, rel @ side_
-        inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
-        tops.append(float(np.percentile(heights[inside], TOP_QUANTILE)) if inside.any() else -np.inf)
-    return tops[0], tops[1]
+    side_axes = np.cross(up, jaws)  # (A, 3)
+    signs = np.array(SIGNS)[None, :, None, None]
+    along = np.array([inner, inner, outer, outer])[None, None, :, None]
+    across_ = np.array([-across / 2, across / 2, -across / 2, across / 2])[None, None, :, None]
+    feet = centre + signs * along * jaws[:, None, None, :] + across_ * side_axes[:, None, None, :]  # (A, 2, 4, 3)
+    corners = np.concatenate([feet, feet + COLUMN_HEIGHT * up], axis=2).reshape(-1, 3)
+    uv, _ = project(corners, frame.K, frame.T_world_camera)
+    uv = uv.reshape(-1, 8, 2)  # the image corners of each column's prism, (A * 2, 8, 2)
+    lo, hi = np.floor(uv.min(axis=1)).astype(int), np.ceil(uv.max(axis=1)).astype(int)
+    windows = [(max(a, 0), max(b, 0), min(c, W - 1), min(d, H - 1)) for (a, b), (c, d) in zip(lo, hi, strict=True)]
+    tops = np.full((len(jaws), 2), -np.inf)
+    seen = [w for w in windows if w[2] >= w[0] and w[3] >= w[1]]
+    if not seen:
+        return tops
+    U0, V0 = min(w[0] for w in seen), min(w[1] for w in seen)
+    U1, V1 = max(w[2] for w in seen), max(w[3] for w in seen)
+    vv, uu = np.mgrid[V0:V1 + 1, U0:U1 + 1]
+    depth = frame.depth[V0:V1 + 1, U0:U1 + 1].ravel()
+    ok = np.isfinite(depth) & (depth > 0)
+    uu, vv = uu.ravel()[ok], vv.ravel()[ok]
+    pts = backproject(np.column_stack([uu, vv]), depth[ok], frame.K, frame.T_world_camera)
+    if approach is None:  # in the horizontal plane, as the recorded rows were computed
+        rel, heights = pts[:, :2] - centre[:2], pts[:, 2]
+    else:
+        rel, heights = pts - centre, pts @ up
+    for a, (jaw, side_axis) in enumerate(zip(jaws, side_axes, strict=True)):
+        jaw_, side_ = (jaw[:2], side_axis[:2]) if approach is None else (jaw, side_axis)
+        along, side = rel @ jaw_, np.abs(rel @ side_)
+        for s, sign in enumerate(SIGNS):
+            u0, v0, u1, v1 = windows[2 * a + s]
+            signed = sign * along
+            inside = ((uu >= u0) & (uu <= u1) & (vv >= v0) & (vv <= v1)
+                      & (signed >= inner) & (signed <= outer) & (side <= across / 2))
+            if inside.any():
+                tops[a, s] = top_quantile(heights[inside])
+    return tops
+
+
+def top_quantile(values: np.ndarray) -> float:
+    """np.percentile(values, TOP_QUANTILE) of a non-empty finite (N,) array, bit for bit (its linear method: the
+    two order statistics about (N - 1) q, interpolated as numpy does), at a tenth of its call overhead."""
+    virtual = (values.size - 1) * (TOP_QUANTILE / 100)
+    lo = int(np.floor(virtual))
+    hi = min(lo + 1, values.size - 1)
+    ordered = np.partition(values, (lo, hi))
+    a, b, gamma = ordered[lo], ordered[hi], virtual - lo
+    return float(b - (b - a) * (1 - gamma) if gamma >= 0.5 else a + (b - a) * gamma)

@@ -122,3 +122,77 @@ def test_dropout_holes_are_filled_and_real_holes_kept():
     holey[19:21, 14:16] = False  # the sensor lost these pixels: no depth there
     depth[19:21, 14:16] = 0.0
     np.testing.assert_array_equal(fill_dropout_holes(holey, depth), bar)
+
+
+def test_top_quantile_is_numpys_percentile_bit_for_bit():
+    from binpick.detector.footprint import TOP_QUANTILE, top_quantile
+
+    rng = np.random.default_rng(0)
+    for n in [*range(1, 120), 401, 4000]:
+        values = rng.normal(0.01, 0.003, n)
+        if n % 3 == 0:
+            values = np.round(values, 4)  # ties
+        assert top_quantile(values) == np.percentile(values, TOP_QUANTILE), n
+
+
+def _column_top(frame, centre, jaw, sign, inner, outer, across):
+    """One straight-down finger column by its definition (detector/footprint.py): the pixels of its prism's
+    image window, lifted, kept inside its footprint, their TOP_QUANTILE height (-inf if none)."""
+    from binpick.detector.footprint import COLUMN_HEIGHT, TOP_QUANTILE
+    from binpick.sim.camera import backproject
+
+    up, side_axis = np.array([0.0, 0.0, 1.0]), np.cross([0.0, 0.0, 1.0], jaw)
+    feet = [centre + sign * a * jaw + b * side_axis for a in (inner, outer) for b in (-across / 2, across / 2)]
+    uv, _ = project(np.array(feet + [f + COLUMN_HEIGHT * up for f in feet]), frame.K, frame.T_world_camera)
+    (u0, v0), (u1, v1) = np.floor(uv.min(0)).astype(int).clip(0), np.ceil(uv.max(0)).astype(int)
+    vv, uu = np.mgrid[v0:min(v1, frame.shape[0] - 1) + 1, u0:min(u1, frame.shape[1] - 1) + 1]
+    z = frame.depth[vv, uu].ravel()
+    ok = np.isfinite(z) & (z > 0)
+    pts = backproject(np.column_stack([uu.ravel(), vv.ravel()])[ok], z[ok], frame.K, frame.T_world_camera)
+    rel = pts[:, :2] - centre[:2]
+    along, side = sign * rel @ jaw[:2], rel @ side_axis[:2]
+    inside = (along >= inner) & (along <= outer) & (np.abs(side) <= across / 2)
+    return np.percentile(pts[inside, 2], TOP_QUANTILE) if inside.any() else -np.inf
+
+
+@pytest.fixture(scope="module")
+def dense_scene():
+    """bin-dense-v0 as configured (realistic sensing: noisy depth), seed 0, settled."""
+    from binpick.controllers.start_pose import make_scene
+    from binpick.sim.config import scene_config
+
+    scene = make_scene(scene_config("bin-dense-v0"))
+    scene.reset(0)
+    yield scene
+    scene.close()
+
+
+def test_finger_columns_of_many_jaws_keep_each_column_as_defined(dense_scene):
+    """The windows' union is lifted once; each column must still give what its own window gives."""
+    from binpick.detector.classical_proposer import FINGER_M, FREE_ANGLES
+    from binpick.detector.footprint import column_tops_many
+    from binpick.sim.camera import horizontal_axis
+
+    frame = dense_scene.observe(TOP_CAMERA)
+    labels = [lab for lab in ground_truth(dense_scene, frame, TOP_CAMERA) if lab.box is not None]
+    spread = 0
+    for lab in labels:
+        (u, v), centre = lab.center_uv, lab.grasp_point_world
+        depth = float(np.linalg.norm(centre - frame.T_world_camera[:3, 3]))
+        jaws = np.array([horizontal_axis((u, v), a, depth, frame.K, frame.T_world_camera) for a in FREE_ANGLES])
+        inner, outer = 0.004, 0.004 + FINGER_M[0]
+        many = column_tops_many(frame, centre, jaws, inner, outer, FINGER_M[1])
+        defined = np.array([[_column_top(frame, centre, jaw, sign, inner, outer, FINGER_M[1]) for sign in (1.0, -1.0)]
+                            for jaw in jaws])
+        np.testing.assert_array_equal(many, defined)
+        spread += int(np.ptp(defined[np.isfinite(defined)]) > 1e-3)
+    assert spread > 0  # some part has a neighbour in some of its columns: the comparison means something
+
+
+def test_support_plane_is_the_tray_floor(settled_scene):
+    from binpick.detector.classical.support import fit_support_plane
+
+    frame = settled_scene.observe(TOP_CAMERA)
+    n, d = fit_support_plane(frame)
+    assert n[2] > 0.9999  # the floor is level, and n points up towards the camera
+    assert -d / n[2] == pytest.approx(settled_scene.cell.floor_z, abs=2e-4)  # ideal depth: the floor's own height

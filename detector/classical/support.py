@@ -22,18 +22,19 @@ def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int =
     pick = rng.choice(uu.size, size=min(samples, uu.size), replace=False)
     pts = backproject(np.column_stack([uu[pick], vv[pick]]), frame.depth[vv[pick], uu[pick]], frame.K,
                       frame.T_world_camera)
-    best, best_count = None, -1
-    for _ in range(iterations):
-        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
-        n = np.cross(b - a, c - a)
-        norm = np.linalg.norm(n)
-        if norm < 1e-12:
-            continue
-        n /= norm
-        count = int((np.abs((pts - a) @ n) < tol).sum())
-        if count > best_count:
-            best, best_count = (n, -float(n @ a)), count
-    n, d = best
+    triples = pts[np.array([rng.choice(len(pts), 3, replace=False) for _ in range(iterations)])]  # (I, 3, 3)
+    a, b, c = triples[:, 0], triples[:, 1], triples[:, 2]
+    normals = np.cross(b - a, c - a)
+    norms = np.array([np.linalg.norm(n) for n in normals])
+    fine = norms >= 1e-12
+    if not fine.any():
+        raise NoGraspError("the frame's depth points are all in a line: no support plane")
+    normals[fine] /= norms[fine, None]
+    # Inliers of every hypothesis at once: one (N, 3) @ (3, 1) product per hypothesis, as a loop would take them.
+    distances = (pts[None] - a[:, None]) @ normals[:, :, None]  # (I, N, 1)
+    counts = np.where(fine, (np.abs(distances[..., 0]) < tol).sum(axis=1), -1)
+    best = int(np.argmax(counts))  # the first of the largest sets
+    n, d = normals[best], -float(normals[best] @ a[best])
     inliers = pts[np.abs(pts @ n + d) < tol]
     centroid = inliers.mean(axis=0)  # refine by least squares on the inliers
     _, _, vt = np.linalg.svd(inliers - centroid, full_matrices=False)  # U of N x N would cost 100 ms
