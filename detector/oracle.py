@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from binpick.detector.candidates import GraspCandidate
-from binpick.detector.footprint import column_tops
+from binpick.detector.footprint import column_tops, column_tops_many
 from binpick.sim.camera import horizontal_axis
 from binpick.sim.errors import ConfigError
 from binpick.sim.labels import PartLabel
@@ -110,7 +110,8 @@ class OracleProposer:
         """(how badly the gripper is blocked, in [0, 1], jaw angle) at the least blocked of `angles`, coming in
         along `approach` (None: straight down): the minimum over the angles of _fingers_blocked, or 1 where
         the palm would meet something (_palm_blocked; checked only for the angles that could win)."""
-        for blocked, angle in sorted((self._fingers_blocked(label, a, frame, seg, approach), a) for a in angles):
+        blocked_at = self._fingers_blocked(label, angles, frame, seg, approach)
+        for blocked, angle in sorted(zip(blocked_at, angles, strict=True)):
             if blocked >= 1.0:
                 break
             if not self._palm_blocked(label, angle, frame, approach):
@@ -132,21 +133,26 @@ class OracleProposer:
         tops = column_tops(frame, label.grasp_point_world, jaw, 0.0, PALM_M[0], PALM_M[1], approach=approach)
         return max(tops) > centre_h + PALM_ABOVE_TIP_M
 
-    def _fingers_blocked(self, label: PartLabel, angle: float, frame: Observation, seg: np.ndarray,
-                         approach: np.ndarray | None = None) -> float:
-        """How badly the fingers are blocked at this jaw angle, in [0, 1].
+    def _fingers_blocked(self, label: PartLabel, angles, frame: Observation, seg: np.ndarray,
+                         approach: np.ndarray | None = None) -> list[float]:
+        """How badly the fingers are blocked at each jaw angle, in [0, 1].
 
         1 if either finger column holds something standing higher than the part
         (a tray wall), else the fraction of the footprints covered by other parts."""
-        jaw, centre_h = self._jaw(label, angle, frame, approach)
+        jaws, centre_h = zip(*(self._jaw(label, a, frame, approach) for a in angles), strict=True)
         inner = label.width_m / 2 + JAW_MARGIN_M - FINGER_SLACK_M
-        tops = column_tops(frame, label.grasp_point_world, jaw, inner, inner + FINGER_M[0] + 2 * FINGER_SLACK_M,
-                           FINGER_M[1] + 2 * FINGER_SLACK_M, approach=approach)
-        if max(tops) > centre_h + TALLER_M:
-            return 1.0
+        tops = column_tops_many(frame, label.grasp_point_world, np.array(jaws), inner,
+                                inner + FINGER_M[0] + 2 * FINGER_SLACK_M, FINGER_M[1] + 2 * FINGER_SLACK_M,
+                                approach=approach)
+        return [1.0 if max(t) > h + TALLER_M else self._footprints_covered(label, a, frame, seg)
+                for t, h, a in zip(tops, centre_h, angles, strict=True)]
+
+    @staticmethod
+    def _footprints_covered(label: PartLabel, angle: float, frame: Observation, seg: np.ndarray) -> float:
+        """The fraction of the two finger footprints (sampled in the image) covered by other parts."""
         H, W = frame.shape
         px_per_m = frame.K[0, 0] / label.center_depth
-        reach = (inner + FINGER_M[0] / 2) * px_per_m
+        reach = (label.width_m / 2 + JAW_MARGIN_M - FINGER_SLACK_M + FINGER_M[0] / 2) * px_per_m
         jaw_px = np.array([np.cos(angle), np.sin(angle)])
         across = np.array([-jaw_px[1], jaw_px[0]])
         a = np.linspace(-0.5, 0.5, 5) * FINGER_M[0] * px_per_m
