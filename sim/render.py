@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 
 from binpick.sim.camera import Frame, camera_pose_from_mujoco, intrinsics_from_fovy, project
+from binpick.sim.errors import BinpickError
 from binpick.sim.sensor import apply_sensor
 from binpick.sim.timing import timed
 
@@ -26,7 +27,10 @@ class SceneRenderer:
         self.scene = scene
         cfg = scene.config
         self.width, self.height = cfg.width, cfg.height
-        self.renderer = mujoco.Renderer(scene.model, height=cfg.height, width=cfg.width)
+        m = scene.model  # room for every geom, flex, tendon wrap and site twice: a tenth of the default 10,000,
+        # whose allocation was most of a renderer's start (one per scene built: per trial, per dataset sequence)
+        self.renderer = mujoco.Renderer(m, height=cfg.height, width=cfg.width,
+                                        max_geom=2 * (m.ngeom + m.nflex + m.nwrap + m.nsite) + 200)
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = [0, 0, 1, 0, 0, 0]  # visual geoms only (robot and parts in group 2)
         self.option.geomgroup[0] = 1  # environment geoms (tray, table) are in group 0
@@ -41,6 +45,9 @@ class SceneRenderer:
 
     def _update(self, camera: str) -> None:
         self.renderer.update_scene(self.scene.data, camera=camera, scene_option=self.option)
+        if self.renderer.scene.ngeom >= self.renderer.scene.maxgeom:  # MuJoCo would drop the rest unseen
+            raise BinpickError(f"the render scene is full ({self.renderer.scene.maxgeom} geoms): some would not "
+                               "be drawn")
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.scene.config.quality
 
     def intrinsics(self, camera: str) -> np.ndarray:

@@ -75,3 +75,26 @@ def test_grouped_isolation_renders_equal_one_part_at_a_time(settled_scene):
         alone = r.isolated_masks(TOP_CAMERA, [i])[i]
         np.testing.assert_array_equal(together[i], alone)
         assert alone.sum() > 0
+
+
+def test_a_render_scene_too_small_for_the_model_is_refused_not_drawn_short():
+    """The renderer sizes its geom buffer from the model; were it ever too small, MuJoCo would silently leave
+    geoms out of the image, so the render refuses."""
+    import mujoco
+    import pytest
+
+    from binpick.sim.config import scene_config
+    from binpick.sim.errors import BinpickError
+
+    scene = make_scene(scene_config("bin-v0"))
+    try:
+        scene.reset(0)
+        drawn = scene.renderer
+        drawn.rgb(TOP_CAMERA)
+        assert drawn.renderer.scene.ngeom < drawn.renderer.scene.maxgeom
+        drawn.renderer.close()
+        drawn.renderer = mujoco.Renderer(scene.model, height=drawn.height, width=drawn.width, max_geom=10)
+        with pytest.raises(BinpickError, match="render scene is full"):
+            drawn.rgb(TOP_CAMERA)
+    finally:
+        scene.close()
