@@ -17,6 +17,9 @@ rows under docs/results/ and compares.  Tables:
   proposer's own threshold (precision / recall).
 - threshold: eval folders: the counts at the proposer's own threshold (S1 Table II, S2 Table I, S3 Table 3).
 - sweep: one sweep folder: per scene, first-attempt success (95% CI) of every proposer under every condition.
+- tiers: trial runs and clutter-removal rounds runs: per proposer and scene (tier), first-attempt success from
+  the trial run; GSR, DR and picks per hour from the rounds run of the same proposer and scene where one is
+  given, else picks per hour of the trial run's attempts.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ import csv
 import itertools
 from pathlib import Path
 
+import numpy as np
+
 from binpick.experiments.metrics import wilson_interval
 from binpick.experiments.paired import paired_comparison
 from binpick.experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
@@ -32,7 +37,7 @@ from binpick.experiments.results import run_rows
 from binpick.sim.errors import ConfigError
 from binpick.sim.files import read_json
 
-TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold", "sweep")
+TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold", "sweep", "tiers")
 
 
 def _rate(k: int, n: int) -> str:
@@ -156,12 +161,67 @@ def sweep_table(dirs: list[Path]) -> str:
                       f"{metric_table(spec, cells, scene, 'success')}" for scene in spec.scenes)
 
 
+def _trial_picks_per_hour(rows: list[dict], draws: int = 2000, seed: int = 0) -> tuple[float, list[float]] | None:
+    """Successes per hour of the attempts' simulated motion (their phases summed; a trial ends at the place, so
+    no return home is counted), with a bootstrap 95% interval over trials."""
+    timed = [(float(r["success"]), sum(r["phase_s"].values())) for r in rows if r.get("phase_s")]
+    if not timed:
+        return None
+    success, seconds = np.array(timed).T
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(timed), size=(draws, len(timed)))
+    rates = 3600.0 * success[pick].sum(axis=1) / seconds[pick].sum(axis=1)
+    return 3600.0 * success.sum() / seconds.sum(), [float(np.percentile(rates, 2.5)), float(np.percentile(rates, 97.5))]
+
+
+def tiers(dirs: list[Path]) -> str:
+    """Per proposer (in the order first given) and scene: first-attempt success of its trial run, and GSR, DR
+    and picks per hour of its rounds run on that scene (or the trial run's picks per hour)."""
+    from binpick.experiments.rounds import read_rounds, summarize_rounds
+
+    cells: dict[tuple[str, str], dict] = {}
+    for d in dirs:
+        if (d / "rounds.jsonl").is_file() or (d / "rounds.jsonl.gz").is_file():
+            named = read_json(d / "summary.json", "a rounds summary", hint="; rerun the rounds with --resume")
+            key = (named.get("proposer_label", named["proposer"]), named["scene"])
+            cells.setdefault(key, {})["rounds"] = summarize_rounds(read_rounds(d))
+        elif (d / "summary.json").is_file():
+            run = trial_run(d)
+            cells.setdefault((_name(run), run["scene"]), {})["trials"] = run | {"rows": run_rows(d)}
+    if not cells:
+        raise ConfigError("none of these folders holds a trial run or a rounds run (summary.json)")
+
+    def pct(value, ci) -> str:
+        return "-" if value is None else f"{100 * value:.1f}% ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}%)"
+
+    head = ["proposer", "tier", "first-attempt success (95% CI)", "GSR (95% CI)", "DR (95% CI over rounds)",
+            "picks per hour, simulated motion (95% CI)"]
+    body = []
+    proposers, scenes_ = list(dict.fromkeys(p for p, _ in cells)), list(dict.fromkeys(s for _, s in cells))
+    for proposer, scene in sorted(cells, key=lambda k: (proposers.index(k[0]), scenes_.index(k[1]))):
+        cell = cells[(proposer, scene)]
+        trials, rounds = cell.get("trials"), cell.get("rounds")
+        first = pct(trials["success_rate"], trials["success_ci95"]) + f", {trials['trials']} trials" if trials else "-"
+        if rounds:
+            gsr, dr = pct(rounds["gsr"], rounds["gsr_ci"]), pct(rounds["dr"], rounds["dr_ci"])
+            pph = (rounds["picks_per_hour"], rounds["picks_per_hour_ci"]) if rounds["picks_per_hour"] else None
+            gsr += f", {rounds['rounds']} rounds"
+        else:
+            gsr = dr = "-"
+            pph = _trial_picks_per_hour(trials["rows"])
+        per_hour = "-" if pph is None else f"{pph[0]:.0f}" + (f" ({pph[1][0]:.0f}-{pph[1][1]:.0f})" if pph[1] else "")
+        body.append([proposer, f"`{scene}`", first, gsr, dr, per_hour])
+    return markdown_table(head, body)
+
+
 def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> str:
     """One README table from run folders (in the order given)."""
     if table not in TABLES:
         raise ConfigError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
     if table == "sweep":
         return sweep_table(dirs)
+    if table == "tiers":
+        return tiers(dirs)
     if table in ("detection", "threshold"):
         evals = [read_json(d / "metrics.json", "an eval's metrics") for d in dirs if (d / "metrics.json").is_file()]
         if not evals:

@@ -11,6 +11,7 @@ of rounds.jsonl holding its attempts' rows, written when it ends, so a killed ru
 
 from __future__ import annotations
 
+import gzip
 import json
 import time
 from dataclasses import dataclass, field
@@ -181,9 +182,16 @@ def _run_in_worker(index: int) -> dict:
 
 
 def read_rounds(out: Path) -> list[dict]:
-    """The finished rounds of a run folder, one per index (the first where a resume wrote one twice)."""
+    """The finished rounds of a run folder (rounds.jsonl, or rounds.jsonl.gz as shipped under docs/results/),
+    one per index (the first where a resume wrote one twice)."""
+    packed = out / "rounds.jsonl.gz"
+    if packed.is_file() and not (out / "rounds.jsonl").exists():
+        rows = [json.loads(line) for line in gzip.decompress(packed.read_bytes()).decode("utf-8").splitlines()
+                if line.strip()]
+    else:
+        rows = files.read_rows(out / "rounds.jsonl")
     seen, rounds = set(), []
-    for r in files.read_rows(out / "rounds.jsonl") if (out / "rounds.jsonl").exists() else []:
+    for r in rows:
         if r["round"] not in seen:
             seen.add(r["round"])
             rounds.append(r)
