@@ -1,5 +1,5 @@
-"""Every published figure is checkable: each README table made by `binpick report` from the rows shipped
-under docs/results/ is made again here and must equal the README's."""
+"""Every published figure is checkable: each README table made by `binpick report` (or `binpick leaderboard`) from
+the rows shipped under docs/results/ is made again here and must equal the README's."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import pytest
 from binpick.experiments.cli import main
 
 ROOT = Path(__file__).parents[1]
-MARKER = re.compile(r"<!-- (binpick report [^>]*?) -->\n((?:\|.*\n)+)")
+MARKER = re.compile(r"<!-- (binpick (?:report|leaderboard) [^>]*?) -->\n((?:\|.*\n)+)")
+SHIPPED = ("attempts.jsonl.gz", "metrics.json", "rounds.jsonl.gz", "suite.json")  # what a shipped folder holds
 
 
 def _tables() -> list[tuple[str, str]]:
@@ -24,11 +25,15 @@ def test_the_readme_has_report_made_tables():
 
 
 @pytest.mark.parametrize("command, table", _tables(), ids=[c for c, _ in _tables()])
-def test_readme_table_equals_what_the_report_makes_from_the_shipped_rows(command, table, capsys, monkeypatch):
+def test_readme_table_equals_what_the_report_makes_from_the_shipped_rows(command, table, capsys, monkeypatch,
+                                                                         tmp_path):
     monkeypatch.chdir(ROOT)
     args = shlex.split(command)[1:]
+    if "--out" in args:  # a leaderboard writes its files: here, somewhere else
+        args[args.index("--out") + 1] = str(tmp_path)
     dirs = [ROOT / a for a in args if a.startswith("docs/results/") and (ROOT / a).is_dir()]
-    shipped = [d for d in dirs if (d / "attempts.jsonl.gz").is_file() or (d / "metrics.json").is_file()]
+    shipped = [d for d in dirs if any((d / name).is_file() for name in SHIPPED)]
     assert dirs and shipped == dirs, f"{command}: the rows it reads are not shipped"
     assert main(args) == 0
-    assert capsys.readouterr().out == table
+    printed = capsys.readouterr().out
+    assert "".join(line for line in printed.splitlines(keepends=True) if line.startswith("|")) == table
