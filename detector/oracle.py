@@ -144,15 +144,17 @@ class OracleProposer:
         tops = column_tops_many(frame, label.grasp_point_world, np.array(jaws), inner,
                                 inner + FINGER_M[0] + 2 * FINGER_SLACK_M, FINGER_M[1] + 2 * FINGER_SLACK_M,
                                 approach=approach)
-        return [1.0 if max(t) > h + TALLER_M else self._footprints_covered(label, a, frame, seg)
+        return [1.0 if max(t) > h + TALLER_M else self._footprints_covered(label, a, inner, frame, seg)
                 for t, h, a in zip(tops, centre_h, angles, strict=True)]
 
     @staticmethod
-    def _footprints_covered(label: PartLabel, angle: float, frame: Observation, seg: np.ndarray) -> float:
-        """The fraction of the two finger footprints (sampled in the image) covered by other parts."""
+    def _footprints_covered(label: PartLabel, angle: float, inner: float, frame: Observation,
+                            seg: np.ndarray) -> float:
+        """The fraction of the two finger footprints (sampled in the image; their inner edges `inner` m from the
+        grasp centre) covered by other parts."""
         H, W = frame.shape
         px_per_m = frame.K[0, 0] / label.center_depth
-        reach = (label.width_m / 2 + JAW_MARGIN_M - FINGER_SLACK_M + FINGER_M[0] / 2) * px_per_m
+        reach = (inner + FINGER_M[0] / 2) * px_per_m
         jaw_px = np.array([np.cos(angle), np.sin(angle)])
         across = np.array([-jaw_px[1], jaw_px[0]])
         a = np.linspace(-0.5, 0.5, 5) * FINGER_M[0] * px_per_m
