@@ -7,6 +7,7 @@ rectangle detector, detector.msgd); each network class names its format in WEIGH
 
 from __future__ import annotations
 
+import platform
 import warnings
 from pathlib import Path
 
@@ -28,15 +29,25 @@ def _builders() -> dict:
     return {YOLO: lambda c: Detector(ModelConfig.from_dict(c)), MSGD: lambda c: MSGDNet(MSGDConfig.from_dict(c))}
 
 
+def trained_on(model: nn.Module) -> dict:
+    """Where a network is being trained: its parameters' device (cpu, cuda), that device's name, torch's version."""
+    device = next(model.parameters()).device
+    name = torch.cuda.get_device_name(device) if device.type == "cuda" else (platform.processor()
+                                                                            or platform.machine())
+    return {"device": device.type, "device_name": str(name), "torch": str(torch.__version__)}  # plain str: weights_only
+
+
 def save_weights(model: nn.Module, path: Path, extra: dict | None = None) -> None:
-    """Write a network (with .cfg and WEIGHTS_FORMAT) and `extra` (how it was trained) to `path`."""
+    """Write a network (with .cfg and WEIGHTS_FORMAT) and `extra` (how it was trained; where, `trained_on`, is
+    added) to `path`."""
+    extra = {**(extra or {}), "trained_on": trained_on(model)}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().half() if v.is_floating_point() else v.detach().clone()
              for k, v in model.state_dict().items()}
     tmp = path.with_name(path.name + ".tmp")  # whole or not at all
     torch.save({"format": model.WEIGHTS_FORMAT, "config": model.cfg.to_dict(), "state_dict": state,
-                "extra": extra or {}}, tmp)
+                "extra": extra}, tmp)
     tmp.replace(path)
 
 

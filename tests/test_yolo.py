@@ -233,6 +233,8 @@ def test_train_checkpoints_and_resumes(tmp_path):
     assert (tmp_path / "run" / "log.csv").read_text().startswith("epoch,lr,box,cls,dfl")
     trained = load_weights(tmp_path / "run" / "best.pt").cfg
     assert trained.name == "yolov8-n" and set(trained.class_ids) <= {0, 1, 2}  # the classes bin-v0 labels
+    where = load_weights(tmp_path / "run" / "best.pt").weights_extra["trained_on"]  # each file says where it learnt
+    assert where["device"] == "cpu" and where["torch"] == torch.__version__ and where["device_name"]
     with pytest.raises(ValueError, match="--resume"):
         train(cfg, progress=False)
     again = train(cfg, resume=True, progress=False)  # nothing left to do: the history comes back
