@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 
@@ -101,6 +102,12 @@ def test_a_shipped_sweep_gives_the_same_table(sweep, tmp_path, capsys):
     assert "**bin-v0**" in table and "| classical |" in table and "light=0.5 parts=3" in table
     with pytest.raises(ConfigError, match="one sweep folder"):
         readme_table([sweep / "cells" / "bin-v0" / "oracle"], "sweep")
+    # A sweep still running (no sweep.json yet) ships the cells it has begun, so a long one is kept as it goes.
+    begun = tmp_path / "begun"
+    shutil.copytree(sweep, begun / sweep.name)
+    (begun / sweep.name / "sweep.json").unlink()
+    assert main(["report", str(begun / sweep.name), "--ship", str(tmp_path / "partial")]) == 0
+    assert len(list((tmp_path / "partial" / sweep.name).glob("cells/*/*/*/attempts.jsonl.gz"))) == 4
 
 
 def test_the_shipped_s0_robustness_spec():

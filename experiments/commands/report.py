@@ -34,7 +34,8 @@ def run(args) -> int:
         from binpick.experiments.sweep import ship_sweep
 
         for d in args.dirs:
-            print(ship_sweep(d, args.ship) if (d / "sweep.json").is_file() else ship_run(d, args.ship))
+            is_sweep = (d / "sweep.json").is_file() or (d / "cells").is_dir()  # finished, or its cells begun
+            print(ship_sweep(d, args.ship) if is_sweep else ship_run(d, args.ship))
         return 0
     if args.table or args.by:
         from binpick.experiments.readme_tables import readme_table
