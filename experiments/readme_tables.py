@@ -177,7 +177,7 @@ def _trial_picks_per_hour(rows: list[dict], draws: int = 2000, seed: int = 0) ->
 def tiers(dirs: list[Path]) -> str:
     """Per proposer (in the order first given) and scene: first-attempt success of its trial run, and GSR, DR
     and picks per hour of its rounds run on that scene (or the trial run's picks per hour)."""
-    from binpick.experiments.rounds import read_rounds, summarize_rounds
+    from binpick.experiments.rounds import percent, read_rounds, summarize_rounds
 
     cells: dict[tuple[str, str], dict] = {}
     for d in dirs:
@@ -187,12 +187,9 @@ def tiers(dirs: list[Path]) -> str:
             cells.setdefault(key, {})["rounds"] = summarize_rounds(read_rounds(d))
         elif (d / "summary.json").is_file():
             run = trial_run(d)
-            cells.setdefault((_name(run), run["scene"]), {})["trials"] = run | {"rows": run_rows(d)}
+            cells.setdefault((_name(run), run["scene"]), {})["trials"] = run
     if not cells:
         raise ConfigError("none of these folders holds a trial run or a rounds run (summary.json)")
-
-    def pct(value, ci) -> str:
-        return "-" if value is None else f"{100 * value:.1f}% ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}%)"
 
     head = ["proposer", "tier", "first-attempt success (95% CI)", "GSR (95% CI)", "DR (95% CI over rounds)",
             "picks per hour, simulated motion (95% CI)"]
@@ -201,14 +198,15 @@ def tiers(dirs: list[Path]) -> str:
     for proposer, scene in sorted(cells, key=lambda k: (proposers.index(k[0]), scenes_.index(k[1]))):
         cell = cells[(proposer, scene)]
         trials, rounds = cell.get("trials"), cell.get("rounds")
-        first = pct(trials["success_rate"], trials["success_ci95"]) + f", {trials['trials']} trials" if trials else "-"
+        first = (percent(trials["success_rate"], trials["success_ci95"]) + f", {trials['trials']} trials"
+                 if trials else "-")
         if rounds:
-            gsr, dr = pct(rounds["gsr"], rounds["gsr_ci"]), pct(rounds["dr"], rounds["dr_ci"])
+            gsr, dr = percent(rounds["gsr"], rounds["gsr_ci"]), percent(rounds["dr"], rounds["dr_ci"])
             pph = (rounds["picks_per_hour"], rounds["picks_per_hour_ci"]) if rounds["picks_per_hour"] else None
             gsr += f", {rounds['rounds']} rounds"
         else:
             gsr = dr = "-"
-            pph = _trial_picks_per_hour(trials["rows"])
+            pph = _trial_picks_per_hour(run_rows(Path(trials["dir"])))  # only a flat tier needs the rows again
         per_hour = "-" if pph is None else f"{pph[0]:.0f}" + (f" ({pph[1][0]:.0f}-{pph[1][1]:.0f})" if pph[1] else "")
         body.append([proposer, f"`{scene}`", first, gsr, dr, per_hour])
     return markdown_table(head, body)

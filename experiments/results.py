@@ -129,12 +129,17 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
     write_json_atomic(path, current)
 
 
+def packed_rows(path: Path) -> list[dict]:
+    """The rows of a gzip-compressed JSON-lines file, as ship_run writes them."""
+    return [json.loads(line) for line in gzip.decompress(path.read_bytes()).decode("utf-8").splitlines()
+            if line.strip()]
+
+
 def run_rows(run_dir: Path) -> list[dict]:
     """The rows of a trial run folder: attempts.jsonl, or attempts.jsonl.gz as shipped under docs/results/."""
     packed = run_dir / "attempts.jsonl.gz"
     if packed.is_file():
-        return [json.loads(line) for line in gzip.decompress(packed.read_bytes()).decode("utf-8").splitlines()
-                if line.strip()]
+        return packed_rows(packed)
     return trial_rows(run_dir / "attempts.jsonl")
 
 

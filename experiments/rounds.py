@@ -11,7 +11,6 @@ of rounds.jsonl holding its attempts' rows, written when it ends, so a killed ru
 
 from __future__ import annotations
 
-import gzip
 import json
 import time
 from dataclasses import dataclass, field
@@ -186,8 +185,7 @@ def read_rounds(out: Path) -> list[dict]:
     one per index (the first where a resume wrote one twice)."""
     packed = out / "rounds.jsonl.gz"
     if packed.is_file() and not (out / "rounds.jsonl").exists():
-        rows = [json.loads(line) for line in gzip.decompress(packed.read_bytes()).decode("utf-8").splitlines()
-                if line.strip()]
+        rows = results.packed_rows(packed)
     else:
         rows = files.read_rows(out / "rounds.jsonl")
     seen, rounds = set(), []
@@ -271,7 +269,7 @@ def _bootstrap_mean(values: np.ndarray, draws: int = 2000, seed: int = 0) -> lis
     return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
 
 
-def _pct(value, ci) -> str:
+def percent(value, ci) -> str:
     if value is None:
         return "-"
     return f"{100 * value:.1f}%" + (f" ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}%)" if ci else "")
@@ -281,9 +279,9 @@ def rounds_table(summary: dict, title: str) -> str:
     pph = summary["picks_per_hour"]
     ci = summary["picks_per_hour_ci"]
     rows = [("rounds / attempts", f"{summary['rounds']} / {summary['attempts']}"),
-            ("grasp success rate GSR (95% CI)", _pct(summary["gsr"], summary["gsr_ci"])),
-            ("declutter rate DR (95% CI over rounds)", _pct(summary["dr"], summary["dr_ci"])),
-            ("first-attempt success (95% CI)", _pct(summary["first_attempt_success"], summary["first_attempt_ci"])),
+            ("grasp success rate GSR (95% CI)", percent(summary["gsr"], summary["gsr_ci"])),
+            ("declutter rate DR (95% CI over rounds)", percent(summary["dr"], summary["dr_ci"])),
+            ("first-attempt success (95% CI)", percent(summary["first_attempt_success"], summary["first_attempt_ci"])),
             ("picks per hour, simulated motion (95% CI)",
              "-" if pph is None else f"{pph:.0f}" + (f" ({ci[0]:.0f}-{ci[1]:.0f})" if ci else "")),
             ("rounds ended by", ", ".join(f"{k} {v}" for k, v in summary["stops"].items()) or "-"),
