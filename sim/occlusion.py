@@ -3,7 +3,10 @@ occlusion"): after settling, each rigid part the scene's camera sees is given a 
 above it, sized so that it hides the requested share of the part's visible pixels.
 
 The strip is drawn only (no contacts, no mass) and rides with its part, so the physics of every pick is the
-same as without it and a change in success is perception's alone.  How it is sized: the part's visible pixels
+same as without it.  The colour image and the segmentation show it; the depth camera does not (its geom group is
+left out of the depth pass, spec_build.OCCLUDER_GROUP): S0's occlusion is synthetic, of the image, and a strip in
+the depth would stop every proposer's depth-based lift, the oracle's included, on the paper.  So a change in
+success is the detector's alone.  How it is sized: the part's visible pixels
 are cast onto the horizontal plane of the strip (1 mm above the part's highest visible point); along a drawn
 direction in that plane the strip covers the pixels beyond the (1 - share) quantile, across it the part's
 whole extent.  So it hides the share of that part exactly, up to ties; strips of neighbours in a pile may hide

@@ -8,6 +8,7 @@ import numpy as np
 from binpick.sim.camera import Frame, camera_pose_from_mujoco, intrinsics_from_fovy, project
 from binpick.sim.errors import BinpickError
 from binpick.sim.sensor import apply_sensor
+from binpick.sim.spec_build import OCCLUDER_GROUP
 from binpick.sim.timing import timed
 
 _FAR = 1e6
@@ -34,7 +35,12 @@ class SceneRenderer:
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = [0, 0, 1, 0, 0, 0]  # visual geoms only (robot and parts in group 2)
         self.option.geomgroup[0] = 1  # environment geoms (tray, table) are in group 0
+        self.option.geomgroup[OCCLUDER_GROUP] = 1  # occlusion strips hide parts from the colour image only
         self.option.sitegroup[:] = 0
+        self.depth_option = mujoco.MjvOption()  # the depth camera does not see the strips (S0's occlusion is
+        self.depth_option.geomgroup[:] = self.option.geomgroup  # synthetic, in the image: the lift of every
+        self.depth_option.geomgroup[OCCLUDER_GROUP] = 0  # proposer reads the parts' true surfaces)
+        self.depth_option.sitegroup[:] = 0
         self._mask_cache = None
         self.geom_instance = np.full(scene.model.ngeom, -1, dtype=np.int32)
         self.flex_instance = np.full(max(scene.model.nflex, 1), -1, dtype=np.int32)
@@ -43,8 +49,8 @@ class SceneRenderer:
             if part.deformable:
                 self.flex_instance[part.flex_id] = part.index
 
-    def _update(self, camera: str) -> None:
-        self.renderer.update_scene(self.scene.data, camera=camera, scene_option=self.option)
+    def _update(self, camera: str, option: mujoco.MjvOption | None = None) -> None:
+        self.renderer.update_scene(self.scene.data, camera=camera, scene_option=option or self.option)
         if self.renderer.scene.ngeom >= self.renderer.scene.maxgeom:  # MuJoCo would drop the rest unseen
             raise BinpickError(f"the render scene is full ({self.renderer.scene.maxgeom} geoms): some would not "
                                "be drawn")
@@ -65,7 +71,7 @@ class SceneRenderer:
     def depth(self, camera: str) -> np.ndarray:
         self.renderer.enable_depth_rendering()
         try:
-            self._update(camera)
+            self._update(camera, self.depth_option)
             with timed("render"):
                 return self.renderer.render().astype(np.float32)
         finally:

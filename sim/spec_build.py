@@ -12,6 +12,7 @@ from binpick.sim.config import SceneConfig
 from binpick.sim.parts import PartType
 
 SUCTION_SITE = "suction_tip"
+OCCLUDER_GROUP = 4  # occlusion strips: drawn in colour and segmentation, not seen by the depth camera
 VIEW_CAMERA = "view"
 WRIST_CAMERA = "wrist"
 WRIST_CAMERA_POS = (0.0, 0.065, 0.03)  # m in the gripper body frame, beside the palm, looking down the tool axis
@@ -169,8 +170,8 @@ def mesh_name(spec: mujoco.MjSpec, name: str, make_mesh) -> str:
 def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, occluder: bool = False,
              rolling_friction: float = 0.0005) -> None:
     """A rigid part's body: its collision primitives (group 3), its visual mesh (group 2) and, with `occluder`,
-    a drawn-only paper strip (occluder_name(index); no contacts, no mass) that sim/occlusion.py sizes and
-    places after settling (until then a speck inside the part)."""
+    a drawn-only paper strip (occluder_name(index), in OCCLUDER_GROUP; no contacts, no mass) that
+    sim/occlusion.py sizes and places after settling (until then a speck inside the part)."""
     look = pt.look
     mat = spec.add_material(name=f"part{index}_mat", rgba=rgba.tolist(), specular=look.specular,
                             shininess=look.shininess, reflectance=look.reflectance)
@@ -200,7 +201,7 @@ def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, oc
                   group=2, density=0.0, material=mat.name)
     if occluder:
         body.add_geom(name=occluder_name(index), type=mujoco.mjtGeom.mjGEOM_BOX, size=[1e-5] * 3, contype=0,
-                      conaffinity=0, group=2, density=0.0, rgba=[0.92, 0.88, 0.72, 1.0])
+                      conaffinity=0, group=OCCLUDER_GROUP, density=0.0, rgba=[0.92, 0.88, 0.72, 1.0])
 
 
 def occluder_name(index: int) -> str:

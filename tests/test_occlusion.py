@@ -1,6 +1,7 @@
 """SceneConfig.occlusion: strips hide the asked share of each part's visible pixels, are seen in the labels, and
-leave the physics exactly as it was."""
+leave the physics and the depth image exactly as they were."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -37,13 +38,17 @@ def test_strips_hide_the_asked_share_of_each_part(share):
         occluded.close()
 
 
-def test_strips_leave_the_physics_unchanged():
+def test_strips_leave_the_physics_and_the_depth_unchanged():
     plain, occluded = _scene("bin-dense-v0", 2), _scene("bin-dense-v0", 2, occlusion=0.3)
     try:
         assert occluded.data.time == plain.data.time
         np.testing.assert_array_equal(occluded.data.qpos, plain.data.qpos)
         assert occluded.model.nbody == plain.model.nbody
         np.testing.assert_array_equal(occluded.model.body_mass, plain.model.body_mass)
+        # S0's occlusion is of the image: the depth camera does not see the strips, the colour camera does
+        mujoco.mj_forward(plain.model, plain.data)  # as place_occluders did: positions of the settled qpos
+        np.testing.assert_array_equal(occluded.renderer.depth(occluded.camera), plain.renderer.depth(plain.camera))
+        assert (occluded.renderer.rgb(occluded.camera) != plain.renderer.rgb(plain.camera)).any(axis=2).mean() > 0.01
     finally:
         plain.close()
         occluded.close()
