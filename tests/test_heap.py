@@ -172,3 +172,19 @@ def test_the_oracle_turns_to_another_part_when_the_one_it_proposed_is_still_in_p
     assert again != first
     oracle.reset(1)  # a new scene forgets
     assert perceive(scene, oracle).candidates[0].instance == first
+
+
+def test_the_oracle_counts_as_blocked_a_heap_grasp_whose_fingertips_would_stay_above_the_part():
+    from binpick.controllers.attempt import perceive
+    from binpick.detector.lifting import lift
+    from binpick.detector.oracle import OracleProposer
+
+    scene = make_scene(scene_config("heap-v0").replace(parts=60, part_types=("washer_M10",)))
+    scene.reset(2)
+    perception = perceive(scene, OracleProposer())
+    centre_z = {lab.instance: float(lab.grasp_point_world[2]) for lab in perception.truth.labels}
+    free = [c for c in perception.candidates if c.score > -0.5]  # not blocked (a blocked one scores below -1)
+    assert len(free) >= 3
+    for c in free:  # the pads reach down past the washer's mid-height, where they can squeeze its rim
+        tip_z = lift(c, perception.observation).T_world_grasp[2, 3]
+        assert tip_z < centre_z[c.instance] + 0.0005, (c.instance, tip_z, centre_z[c.instance])
