@@ -28,6 +28,7 @@ from binpick.sim.robot import JAW_MARGIN_M
 
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
 FINGER_M = (0.013, 0.017)
+FLAT_CLEARANCE_M = -0.002  # a grasp is blocked where a finger column holds something this far above the part's top, m
 
 
 class ClassicalProposer:
@@ -58,7 +59,7 @@ class ClassicalProposer:
             if touches_tall.any():
                 continue  # the foot of a tray wall, seen in perspective
             g = mask_grasp(frame, height, mask)
-            score = (1.0 if g.clearance > -0.002 else 0.2) + 1e-4 * area
+            score = (0.2 if g.clearance <= FLAT_CLEARANCE_M else 1.0) + 1e-4 * area
             approach = surface_approach(frame, mask, g.shape_class == "washer", max_tilt) if max_tilt > 0 else None
             out.append(GraspCandidate(u=g.u, v=g.v, angle=g.angle, width_px=g.width_px, score=score,
                                       class_id=CLASS_NAMES.index(g.shape_class),
@@ -70,7 +71,9 @@ class ClassicalProposer:
 @dataclass(frozen=True)
 class MaskGrasp:
     """A grasp read off a part's mask: centre (u, v) px, jaw angle rad, width across the jaw px,
-    the class the shape rule gives, and the finger clearance (m; < 0: something taller in a finger column)."""
+    the class the shape rule gives, and the finger clearance (m; < 0: something taller in a finger column)
+    from the part's highest point; surface_clearance: the same from the mask's median surface (m: in a heap,
+    where a mask's highest pixels may be a neighbour's)."""
 
     u: float
     v: float
@@ -78,6 +81,7 @@ class MaskGrasp:
     width_px: float
     shape_class: str
     clearance: float
+    surface_clearance: float
 
 
 TILT_MIN_DEG = 3.0  # a part this close to lying flat is taken straight down
@@ -150,4 +154,6 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> Mask
     clearances = [float(part_top_z - top) if np.isfinite(top) else 1.0 for top in highest]
     best = int(np.argmax(clearances))  # the first of equals, as the angles are listed
     clearance, angle = clearances[best], angles[best]
-    return MaskGrasp(u=u, v=v, angle=float(angle), width_px=width_px, shape_class=cls, clearance=clearance)
+    surface_clearance = float(centre[2] - highest[best]) if np.isfinite(highest[best]) else 1.0
+    return MaskGrasp(u=u, v=v, angle=float(angle), width_px=width_px, shape_class=cls, clearance=clearance,
+                     surface_clearance=surface_clearance)

@@ -35,9 +35,6 @@ MIN_VISIBILITY = 0.3
 FINGER_M = (0.010, PAD_SIZE_M[1])  # one finger's extent (along the jaw, across it), m
 FINGER_SLACK_M = 0.003  # clearance kept around each finger, m
 TALLER_M = 0.004  # a finger column holding anything this much above the grasp centre is blocked
-HEAP_TIP_CLEARANCE_M = 0.0004  # in a heap, a finger column is blocked where the fingertip, landing this far above
-# its column's top (as lifting.LiftConfig.tip_clearance), would stay above the grasp centre: neighbours lie
-# against the part at every height, and pads closing above a washer's mid-height close on nothing
 TIE_BREAK = 0.05
 PALM_M = (0.065, 0.05)  # the palm's half-length along the jaw and its width across, with 10 mm slack, m
 PALM_ABOVE_TIP_M = 0.05  # the palm's underside stands this far above the fingertips (the MJCF's fingers), m
@@ -109,11 +106,11 @@ class OracleProposer:
         self.last_pick = None
 
     def _blocked(self, label: PartLabel, angles, frame: Observation, seg: np.ndarray,
-                 approach: np.ndarray | None = None, heap: bool = False) -> tuple[float, float]:
+                 approach: np.ndarray | None = None) -> tuple[float, float]:
         """(how badly the gripper is blocked, in [0, 1], jaw angle) at the least blocked of `angles`, coming in
         along `approach` (None: straight down): the minimum over the angles of _fingers_blocked, or 1 where
         the palm would meet something (_palm_blocked; checked only for the angles that could win)."""
-        blocked_at = self._fingers_blocked(label, angles, frame, seg, approach, heap)
+        blocked_at = self._fingers_blocked(label, angles, frame, seg, approach)
         for blocked, angle in sorted(zip(blocked_at, angles, strict=True)):
             if blocked >= 1.0:
                 break
@@ -137,19 +134,17 @@ class OracleProposer:
         return max(tops) > centre_h + PALM_ABOVE_TIP_M
 
     def _fingers_blocked(self, label: PartLabel, angles, frame: Observation, seg: np.ndarray,
-                         approach: np.ndarray | None = None, heap: bool = False) -> list[float]:
+                         approach: np.ndarray | None = None) -> list[float]:
         """How badly the fingers are blocked at each jaw angle, in [0, 1].
 
-        1 if either finger column holds something standing higher than the part (a tray wall) or, in a
-        `heap`, anything that would hold a fingertip above the grasp centre; else the fraction of the
-        footprints covered by other parts."""
+        1 if either finger column holds something standing higher than the part
+        (a tray wall), else the fraction of the footprints covered by other parts."""
         jaws, centre_h = zip(*(self._jaw(label, a, frame, approach) for a in angles), strict=True)
         inner = label.width_m / 2 + JAW_MARGIN_M - FINGER_SLACK_M
         tops = column_tops_many(frame, label.grasp_point_world, np.array(jaws), inner,
                                 inner + FINGER_M[0] + 2 * FINGER_SLACK_M, FINGER_M[1] + 2 * FINGER_SLACK_M,
                                 approach=approach)
-        return [1.0 if max(t) > h + (-HEAP_TIP_CLEARANCE_M if heap else TALLER_M)
-                else self._footprints_covered(label, a, inner, frame, seg)
+        return [1.0 if max(t) > h + TALLER_M else self._footprints_covered(label, a, inner, frame, seg)
                 for t, h, a in zip(tops, centre_h, angles, strict=True)]
 
     @staticmethod
@@ -179,8 +174,7 @@ class OracleProposer:
         view = dataclasses.replace(observation, K=truth.K, T_world_camera=truth.T_world_camera)
         scene = truth.scene
         suction = scene is not None and scene.tool == "suction"
-        heap = scene is not None and scene.cell.pours
-        stacked = stacked_parts(scene) if heap else set()
+        stacked = stacked_parts(scene) if scene is not None and scene.cell.pours else set()
         candidates = []
         for label in truth.labels:
             if label.box is None or label.visibility < MIN_VISIBILITY:
@@ -192,7 +186,7 @@ class OracleProposer:
                 if observation.max_tilt_deg > 0:
                     approach = part_approach(scene, label.instance, observation.max_tilt_deg)
                 angles = FREE_JAW_ANGLES if label.free_jaw else [label.angle]
-                blocked, angle = self._blocked(label, angles, view, truth.seg, approach, heap)
+                blocked, angle = self._blocked(label, angles, view, truth.seg, approach)
             if label.instance in stacked:
                 blocked = max(blocked, STACKED_PENALTY)
             if self._failed_here(label):

@@ -32,7 +32,8 @@ class Observation:
     belt_velocity: (3,) world m/s of the surface the parts ride on as the belt encoder reports it,
     None where there is no running belt.  max_tilt_deg: how far from straight down the cell lets a finger
     approach tilt (GraspCandidate.approach), degrees; 0: top-down only (the cell's own setting, as its
-    controller knows its bin).
+    controller knows its bin).  heap: the parts lie heaped on one another (a poured deep bin, as its controller
+    knows), so the finger columns beside a part hold its neighbours at every height.
     """
 
     rgb: np.ndarray
@@ -43,6 +44,7 @@ class Observation:
     camera: str
     belt_velocity: np.ndarray | None = None
     max_tilt_deg: float = 0.0
+    heap: bool = False
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -68,7 +70,8 @@ class Truth:
 
 
 def observation_of(frame: Frame, camera: str, belt_velocity=None, K: np.ndarray | None = None,
-                   T_world_camera: np.ndarray | None = None, max_tilt_deg: float = 0.0) -> Observation:
+                   T_world_camera: np.ndarray | None = None, max_tilt_deg: float = 0.0,
+                   heap: bool = False) -> Observation:
     """The Observation of a rendered or recorded Frame; K and T_world_camera: what the cell believes
     (default: the frame's own, i.e. the true camera)."""
     v = None if belt_velocity is None else np.asarray(belt_velocity, dtype=float)
@@ -76,7 +79,8 @@ def observation_of(frame: Frame, camera: str, belt_velocity=None, K: np.ndarray 
         v = None
     return Observation(rgb=frame.rgb, depth=frame.depth, K=frame.K if K is None else K,
                        T_world_camera=frame.T_world_camera if T_world_camera is None else T_world_camera,
-                       time=frame.time, camera=camera, belt_velocity=v, max_tilt_deg=max_tilt_deg)
+                       time=frame.time, camera=camera, belt_velocity=v, max_tilt_deg=max_tilt_deg,
+                       heap=heap)
 
 
 def capture(scene, camera: str | None = None, calibration=None,
@@ -91,7 +95,8 @@ def capture(scene, camera: str | None = None, calibration=None,
     camera = camera or scene.camera
     frame = scene.observe(camera)
     K, T = (None, None) if calibration is None else (calibration.K, calibration.T_world_camera)
-    obs = observation_of(frame, camera, scene.cell.surface_velocity(), K, T, scene.config.max_tilt_deg)
+    obs = observation_of(frame, camera, scene.cell.surface_velocity(), K, T, scene.config.max_tilt_deg,
+                         scene.cell.pours)
     truth = Truth(seg=frame.seg, labels=tuple(ground_truth(scene, frame, camera)) if labels else (), K=frame.K,
                   T_world_camera=frame.T_world_camera, scene=scene)
     return obs, truth, frame

@@ -174,17 +174,30 @@ def test_the_oracle_turns_to_another_part_when_the_one_it_proposed_is_still_in_p
     assert perceive(scene, oracle).candidates[0].instance == first
 
 
-def test_the_oracle_counts_as_blocked_a_heap_grasp_whose_fingertips_would_stay_above_the_part():
-    from binpick.controllers.attempt import perceive
+def test_the_box_stage_ranks_down_a_heap_grasp_whose_fingertips_would_stay_above_the_part():
+    import dataclasses
+
+    from binpick.detector.box_grasps import BLOCKED_FACTOR, box_grasps
     from binpick.detector.lifting import lift
-    from binpick.detector.oracle import OracleProposer
+    from binpick.sim.observation import capture
 
     scene = make_scene(scene_config("heap-v0").replace(parts=60, part_types=("washer_M10",)))
     scene.reset(2)
-    perception = perceive(scene, OracleProposer())
-    centre_z = {lab.instance: float(lab.grasp_point_world[2]) for lab in perception.truth.labels}
-    free = [c for c in perception.candidates if c.score > -0.5]  # not blocked (a blocked one scores below -1)
-    assert len(free) >= 3
-    for c in free:  # the pads reach down past the washer's mid-height, where they can squeeze its rim
-        tip_z = lift(c, perception.observation).T_world_grasp[2, 3]
-        assert tip_z < centre_z[c.instance] + 0.0005, (c.instance, tip_z, centre_z[c.instance])
+    observation, truth, _ = capture(scene)
+    assert observation.heap  # the cell tells its proposers that its parts lie heaped
+    # the washers lying flat and in full view (one on another hides part of it; one on edge is gripped higher)
+    labels = [lab for lab in truth.labels if lab.box is not None and lab.visibility > 0.9 and lab.free_jaw]
+    boxes = np.array([lab.box for lab in labels], dtype=float)
+    centre_z = np.array([lab.grasp_point_world[2] for lab in labels])
+
+    def tips_above(frame) -> tuple[int, int]:
+        """(grasps ranked free, of them those whose fingertips stay 0.5 mm or more above the washer's centre)"""
+        free = [c for c in box_grasps(frame, boxes, np.ones(len(labels)), [lab.class_id for lab in labels])
+                if c.score > BLOCKED_FACTOR]
+        label_of = [int(np.argmin(np.abs(boxes - np.array(c.box)).sum(axis=1))) for c in free]
+        tips_z = [lift(c, frame).T_world_grasp[2, 3] for c in free]
+        return len(free), sum(z > centre_z[i] + 0.0005 for z, i in zip(tips_z, label_of, strict=True))
+
+    free, high = tips_above(observation)
+    assert free >= 3 and high == 0
+    assert tips_above(dataclasses.replace(observation, heap=False))[1] > 0  # the flat rule lets such grasps through
