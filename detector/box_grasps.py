@@ -7,15 +7,12 @@ import cv2
 import numpy as np
 
 from binpick.detector.candidates import GraspCandidate
-from binpick.detector.classical_proposer import FLAT_CLEARANCE_M, mask_grasp, support_heights
-from binpick.detector.lifting import LiftConfig
+from binpick.detector.classical_proposer import FLAT_CLEARANCE_M, heap_blocked, mask_grasp, support_heights
 from binpick.sim.classes import CLASS_NAMES
 from binpick.sim.observation import Observation
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane
 BLOCKED_FACTOR = 0.2  # the score of a grasp whose finger columns would hold the fingertips too high
-HEAP_BITE_M = 0.001  # in a heap (Observation.heap): the fingertips must reach this far below a washer's top, and
-# halfway down a part lying on its side (half its width), past the column tops and the lift's tip clearance
 
 
 def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliability=None) -> list[GraspCandidate]:
@@ -26,9 +23,10 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
     binpick.sim.catalog.CLASS_NAMES.  centres: (N, 2) px grasp centres to use instead of the blob's (S0's
     learned centre), or None.  reliability: (N,) boundary quality in [0, 1], or None.  A grasp whose finger
     columns hold something taller than the part scores a fifth (in a heap: anything that would keep the
-    fingertips from reaching halfway down the part, see _heap_clearance); boxes without a blob give none.
+    fingertips from reaching down the part's side, classical_proposer.heap_blocked); boxes without a blob give none.
     Returns the candidates, highest score first."""
     height = support_heights(frame)
+    heap = getattr(frame, "heap", False)  # a bare Frame (a recorded one) does not say: not a heap
     fg = height > MIN_PART_HEIGHT
     out = []
     for k, (box, score, cls) in enumerate(zip(boxes, scores, classes, strict=True)):
@@ -45,8 +43,8 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
         mask[window] = labels == largest
         g = mask_grasp(frame, height, mask)
         u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None else (g.u, g.v)
-        blocked = g.surface_clearance < _heap_clearance(frame, g, int(cls), window) if frame.heap else \
-            g.clearance <= FLAT_CLEARANCE_M
+        washer = g.shape_class == "washer" or CLASS_NAMES[int(cls)] == "washer"
+        blocked = heap_blocked(frame, g, washer, window) if heap else g.clearance <= FLAT_CLEARANCE_M
         out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
                                   score=float(score) * (BLOCKED_FACTOR if blocked else 1.0),
                                   confidence=float(score),
@@ -54,15 +52,3 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
                                   class_id=int(cls), box=tuple(float(b) for b in box)))
     return sorted(out, key=lambda c: -c.score)
 
-
-def _heap_clearance(frame: Observation, g, class_id: int, window) -> float:
-    """In a heap, how far below the part's visible surface (its mask's median) the finger columns' highest
-    point must be, m: the fingertips, landing on it plus the lift's tip clearance, must reach HEAP_BITE_M below
-    a washer's top (a hole found, or the class says so) or halfway down any other part (half its width)."""
-    if g.shape_class == "washer" or CLASS_NAMES[class_id] == "washer":
-        bite = HEAP_BITE_M
-    else:
-        depth = frame.depth[window]
-        valid = depth[np.isfinite(depth) & (depth > 0)]
-        bite = 0.5 * g.width_px * float(np.median(valid)) / frame.K[0, 0] if valid.size else HEAP_BITE_M
-    return bite + LiftConfig().tip_clearance

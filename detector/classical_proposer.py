@@ -1,5 +1,8 @@
 """A classical proposer, no learning and no ground truth: depth blobs above the support plane,
-PCA axis, a class from the blob's shape, the jaw across the axis.
+PCA axis, a class from the blob's shape, the jaw across the axis.  In a heap (Observation.heap), where
+every part touches others, the blobs are split further at depth steps between neighbours
+(HEAP_EDGE_STEP_M), and a grasp counts as blocked unless its fingertips reach down the part's side
+(heap_blocked).
 
 Where the cell allows tilted approaches (Observation.max_tilt_deg), each part is approached as its depth
 asks (surface_approach).  Class rule: a blob with a hole is a washer; an elongated blob whose widest cross-section
@@ -19,6 +22,7 @@ from binpick.detector.candidates import GraspCandidate
 from binpick.detector.classical.angle import pca_angle_of
 from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
 from binpick.detector.footprint import column_tops_many
+from binpick.detector.lifting import LiftConfig
 from binpick.sim.camera import backproject, horizontal_axis
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
@@ -29,6 +33,8 @@ from binpick.sim.robot import JAW_MARGIN_M
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
 FINGER_M = (0.013, 0.017)
 FLAT_CLEARANCE_M = -0.002  # a grasp is blocked where a finger column holds something this far above the part's top, m
+HEAP_BITE_M = 0.001  # in a heap: the fingertips must reach this far below a washer's top (else halfway down a part)
+HEAP_EDGE_STEP_M = 0.0015  # in a heap: a depth step this large between neighbouring pixels separates two parts
 
 
 class ClassicalProposer:
@@ -46,8 +52,12 @@ class ClassicalProposer:
     def propose(self, frame: Observation) -> list[GraspCandidate]:
         height = support_heights(frame, self.seed)
         max_tilt = getattr(frame, "max_tilt_deg", 0.0)  # a bare Frame (a recorded one) says nothing: top-down
+        heap = getattr(frame, "heap", False)  # nor whether its parts lie heaped: not
         tall = cv2.dilate((height > self.max_height).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-        fg = ((height > self.min_height) & ~tall).astype(np.uint8)
+        fg = (height > self.min_height) & ~tall
+        if heap:
+            fg &= ~depth_steps(frame.depth, HEAP_EDGE_STEP_M)
+        fg = fg.astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
         out = []
         for k in range(1, n):
@@ -59,7 +69,11 @@ class ClassicalProposer:
             if touches_tall.any():
                 continue  # the foot of a tray wall, seen in perspective
             g = mask_grasp(frame, height, mask)
-            score = (0.2 if g.clearance <= FLAT_CLEARANCE_M else 1.0) + 1e-4 * area
+            window = (slice(int(y), int(y + h)), slice(int(x), int(x + w)))
+            blocked = heap_blocked(frame, g, g.shape_class == "washer", window) if heap else \
+                g.clearance <= FLAT_CLEARANCE_M
+            # in a heap the highest part first (the least covered); else the largest blob
+            score = (0.2 if blocked else 1.0) + (float(np.median(height[mask])) if heap else 1e-4 * area)
             approach = surface_approach(frame, mask, g.shape_class == "washer", max_tilt) if max_tilt > 0 else None
             out.append(GraspCandidate(u=g.u, v=g.v, angle=g.angle, width_px=g.width_px, score=score,
                                       class_id=CLASS_NAMES.index(g.shape_class),
@@ -85,6 +99,28 @@ class MaskGrasp:
 
 
 TILT_MIN_DEG = 3.0  # a part this close to lying flat is taken straight down
+
+
+def depth_steps(depth: np.ndarray, step_m: float) -> np.ndarray:
+    """(H, W) bool: pixels beside a depth step of more than step_m (m) in their 3x3 neighbourhood, or without a
+    reading; on the depth median-filtered 5x5, as lifting reads it."""
+    d = cv2.medianBlur(np.ascontiguousarray(depth, np.float32), 5)
+    spread = cv2.dilate(d, np.ones((3, 3), np.uint8)) - cv2.erode(d, np.ones((3, 3), np.uint8))
+    return (spread > step_m) | ~(d > 0)
+
+
+def heap_blocked(frame: Observation, g: MaskGrasp, washer: bool, window) -> bool:
+    """In a heap, whether a grasp's finger columns would keep its fingertips (landing on the columns' highest
+    point plus the lift's tip clearance) from reaching HEAP_BITE_M below a washer's top, or halfway down any
+    other part (half its width, at the median depth of the image `window` (rows, columns) holding it), both
+    from the median surface of the part's mask (MaskGrasp.surface_clearance)."""
+    if washer:
+        bite = HEAP_BITE_M
+    else:
+        depth = frame.depth[window]
+        valid = depth[np.isfinite(depth) & (depth > 0)]
+        bite = 0.5 * g.width_px * float(np.median(valid)) / frame.K[0, 0] if valid.size else HEAP_BITE_M
+    return g.surface_clearance < bite + LiftConfig().tip_clearance
 
 
 def surface_approach(frame: Observation, mask: np.ndarray, disc: bool, max_tilt_deg: float) -> np.ndarray | None:

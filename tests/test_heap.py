@@ -201,3 +201,30 @@ def test_the_box_stage_ranks_down_a_heap_grasp_whose_fingertips_would_stay_above
     free, high = tips_above(observation)
     assert free >= 3 and high == 0
     assert tips_above(dataclasses.replace(observation, heap=False))[1] > 0  # the flat rule lets such grasps through
+
+
+def test_the_classical_proposer_splits_a_heap_into_single_parts_at_its_depth_steps():
+    import dataclasses
+
+    from binpick.detector.classical_proposer import ClassicalProposer
+    from binpick.sim.observation import capture
+
+    scene = make_scene(scene_config("heap-v0").replace(parts=60, part_types=("washer_M10",)))
+    scene.reset(2)
+    observation, truth, _ = capture(scene)
+
+    def top_purity(frame) -> tuple[int, float]:
+        """(candidates, median over the first five of the share of their box's part pixels that one part holds)"""
+        candidates = ClassicalProposer().propose(frame)
+        shares = []
+        for c in candidates[:5]:
+            x0, y0, x1, y1 = c.box
+            ids = truth.seg[y0:y1, x0:x1]
+            ids = ids[ids >= 0]
+            shares.append(np.bincount(ids).max() / ids.size if ids.size else 0.0)
+        return len(candidates), float(np.median(shares))
+
+    n_heap, purity_heap = top_purity(observation)
+    n_flat, purity_flat = top_purity(dataclasses.replace(observation, heap=False))
+    assert n_heap >= 2 * n_flat  # touching parts: one blob each, not one blob for many
+    assert purity_heap > 0.7 > 0.5 > purity_flat
