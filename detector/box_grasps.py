@@ -7,7 +7,14 @@ import cv2
 import numpy as np
 
 from binpick.detector.candidates import GraspCandidate
-from binpick.detector.classical_proposer import FLAT_CLEARANCE_M, heap_blocked, mask_grasp, support_heights
+from binpick.detector.classical_proposer import (
+    FLAT_CLEARANCE_M,
+    HEAP_EDGE_STEP_M,
+    depth_steps,
+    heap_blocked,
+    mask_grasp,
+    support_heights,
+)
 from binpick.sim.classes import CLASS_NAMES
 from binpick.sim.observation import Observation
 
@@ -28,6 +35,8 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
     height = support_heights(frame)
     heap = getattr(frame, "heap", False)  # a bare Frame (a recorded one) does not say: not a heap
     fg = height > MIN_PART_HEIGHT
+    if heap:  # touching parts: the box's blob ends at the depth steps between them
+        fg &= ~depth_steps(frame.depth, HEAP_EDGE_STEP_M)
     out = []
     for k, (box, score, cls) in enumerate(zip(boxes, scores, classes, strict=True)):
         x0, y0, x1, y1 = (int(round(b)) for b in box)
