@@ -1,8 +1,8 @@
 """A classical proposer, no learning and no ground truth: depth blobs above the support plane,
 PCA axis, a class from the blob's shape, the jaw across the axis.  In a heap (Observation.heap), where
 every part touches others, the blobs are split further at depth steps between neighbours
-(HEAP_EDGE_STEP_M), and a grasp counts as blocked unless its fingertips reach down the part's side
-(heap_blocked).
+(HEAP_EDGE_STEP_M), a grasp counts as blocked unless its fingertips reach down the part's side
+(heap_blocked), and the highest part comes first.
 
 Where the cell allows tilted approaches (Observation.max_tilt_deg), each part is approached as its depth
 asks (surface_approach).  Class rule: a blob with a hole is a washer; an elongated blob whose widest cross-section
@@ -52,7 +52,7 @@ class ClassicalProposer:
     def propose(self, frame: Observation) -> list[GraspCandidate]:
         height = support_heights(frame, self.seed)
         max_tilt = getattr(frame, "max_tilt_deg", 0.0)  # a bare Frame (a recorded one) says nothing: top-down
-        heap = getattr(frame, "heap", False)  # nor whether its parts lie heaped: not
+        heap = getattr(frame, "heap", False)  # nor whether its parts lie heaped: the flat rules
         tall = cv2.dilate((height > self.max_height).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
         fg = (height > self.min_height) & ~tall
         if heap:
