@@ -50,7 +50,7 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
             continue
         mask = np.zeros_like(fg)
         mask[window] = labels == largest
-        g = mask_grasp(frame, height, mask)
+        g = mask_grasp(frame, height, mask, palm=heap)
         u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None else (g.u, g.v)
         washer = g.shape_class == "washer" or CLASS_NAMES[int(cls)] == "washer"
         blocked = heap_blocked(frame, g, washer, window) if heap else g.clearance <= FLAT_CLEARANCE_M

@@ -21,14 +21,14 @@ import numpy as np
 from binpick.detector.candidates import GraspCandidate
 from binpick.detector.classical.angle import pca_angle_of
 from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
-from binpick.detector.footprint import column_tops_many
+from binpick.detector.footprint import column_tops, column_tops_many
 from binpick.detector.lifting import LiftConfig
 from binpick.sim.camera import backproject, horizontal_axis
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
 from binpick.sim.observation import Observation
 from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
-from binpick.sim.robot import JAW_MARGIN_M
+from binpick.sim.robot import JAW_MARGIN_M, PALM_ABOVE_TIP_M, PALM_M
 
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
 FINGER_M = (0.013, 0.017)
@@ -68,7 +68,7 @@ class ClassicalProposer:
             touches_tall = (cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0) & tall
             if touches_tall.any():
                 continue  # the foot of a tray wall, seen in perspective
-            g = mask_grasp(frame, height, mask)
+            g = mask_grasp(frame, height, mask, palm=heap)
             window = (slice(int(y), int(y + h)), slice(int(x), int(x + w)))
             blocked = heap_blocked(frame, g, g.shape_class == "washer", window) if heap else \
                 g.clearance <= FLAT_CLEARANCE_M
@@ -87,7 +87,9 @@ class MaskGrasp:
     """A grasp read off a part's mask: centre (u, v) px, jaw angle rad, width across the jaw px,
     the class the shape rule gives, and the finger clearance (m; < 0: something taller in a finger column)
     from the part's highest point; surface_clearance: the same from the mask's median surface (m: in a heap,
-    where a mask's highest pixels may be a neighbour's)."""
+    where a mask's highest pixels may be a neighbour's); palm_clearance: how far the palm's underside would
+    stay above the highest point under its footprint with the fingertips at that surface (m; < 0: it would
+    meet it, e.g. a carrier wall; +inf where not asked for)."""
 
     u: float
     v: float
@@ -96,6 +98,7 @@ class MaskGrasp:
     shape_class: str
     clearance: float
     surface_clearance: float
+    palm_clearance: float = float("inf")
 
 
 TILT_MIN_DEG = 3.0  # a part this close to lying flat is taken straight down
@@ -113,14 +116,15 @@ def heap_blocked(frame: Observation, g: MaskGrasp, washer: bool, window) -> bool
     """In a heap, whether a grasp's finger columns would keep its fingertips (landing on the columns' highest
     point plus the lift's tip clearance) from reaching HEAP_BITE_M below a washer's top, or halfway down any
     other part (half its width, at the median depth of the image `window` (rows, columns) holding it), both
-    from the median surface of the part's mask (MaskGrasp.surface_clearance)."""
+    from the median surface of the part's mask (MaskGrasp.surface_clearance); or whose palm would meet
+    something on the way down (a carrier wall: MaskGrasp.palm_clearance < 0)."""
     if washer:
         bite = HEAP_BITE_M
     else:
         depth = frame.depth[window]
         valid = depth[np.isfinite(depth) & (depth > 0)]
         bite = 0.5 * g.width_px * float(np.median(valid)) / frame.K[0, 0] if valid.size else HEAP_BITE_M
-    return g.surface_clearance < bite + LiftConfig().tip_clearance
+    return g.surface_clearance < bite + LiftConfig().tip_clearance or g.palm_clearance < 0.0
 
 
 def surface_approach(frame: Observation, mask: np.ndarray, disc: bool, max_tilt_deg: float) -> np.ndarray | None:
@@ -147,10 +151,10 @@ def support_heights(frame: Observation, seed: int = 0) -> np.ndarray:
     return np.nan_to_num(height_map(frame, fit_support_plane(frame, seed=seed)), nan=0.0)
 
 
-def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> MaskGrasp:
+def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray, palm: bool = False) -> MaskGrasp:
     """Centre, PCA axis, width profile and shape class of a part's mask (holes that are only missing depth
     filled first); the jaw across the axis (any of FREE_ANGLES for a part with a hole), picked for the most
-    finger clearance."""
+    finger clearance; with `palm`, the palm's clearance at that jaw too."""
     mask = fill_dropout_holes(mask, frame.depth)
     x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
     window = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))  # the mask's box, 1 px wider
@@ -191,5 +195,9 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray) -> Mask
     best = int(np.argmax(clearances))  # the first of equals, as the angles are listed
     clearance, angle = clearances[best], angles[best]
     surface_clearance = float(centre[2] - highest[best]) if np.isfinite(highest[best]) else 1.0
+    palm_clearance = float("inf")
+    if palm:
+        palm_top = max(column_tops(frame, centre, jaws[best], 0.0, PALM_M[0], PALM_M[1]))
+        palm_clearance = float(centre[2] + PALM_ABOVE_TIP_M - palm_top) if np.isfinite(palm_top) else float("inf")
     return MaskGrasp(u=u, v=v, angle=float(angle), width_px=width_px, shape_class=cls, clearance=clearance,
-                     surface_clearance=surface_clearance)
+                     surface_clearance=surface_clearance, palm_clearance=palm_clearance)

@@ -28,7 +28,7 @@ from binpick.sim.labels import PartLabel
 from binpick.sim.observation import Observation, Truth
 from binpick.sim.physics import contacts_at
 from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
-from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
+from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M, PALM_ABOVE_TIP_M, PALM_M
 
 FREE_JAW_ANGLES = np.linspace(0.0, np.pi, 12, endpoint=False)
 MIN_VISIBILITY = 0.3
@@ -36,8 +36,6 @@ FINGER_M = (0.010, PAD_SIZE_M[1])  # one finger's extent (along the jaw, across 
 FINGER_SLACK_M = 0.003  # clearance kept around each finger, m
 TALLER_M = 0.004  # a finger column holding anything this much above the grasp centre is blocked
 TIE_BREAK = 0.05
-PALM_M = (0.065, 0.05)  # the palm's half-length along the jaw and its width across, with 10 mm slack, m
-PALM_ABOVE_TIP_M = 0.05  # the palm's underside stands this far above the fingertips (the MJCF's fingers), m
 
 
 TILT_MIN_DEG = 3.0  # a part lying this close to flat is taken straight down

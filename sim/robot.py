@@ -25,6 +25,8 @@ ROBOT_ROOT_BODY = "base"
 GRIPPER_STROKE = 0.085  # m, full opening
 PAD_SIZE_M = (0.004, 0.014)  # m, a finger pad's thickness along the jaw and width across it (the MJCF's pads)
 JAW_MARGIN_M = 0.008  # m, the jaw opens this much beyond the part on each side before closing
+PALM_M = (0.065, 0.05)  # the palm's half-length along the jaw and its width across, with 10 mm slack, m
+PALM_ABOVE_TIP_M = 0.05  # the palm's underside stands this far above the fingertips (the MJCF's fingers), m
 GRIPPER_CLOSED_CTRL = 0.0  # m, commanded opening when closing on a part
 HOME_KEY = "home"
 

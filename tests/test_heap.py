@@ -228,3 +228,21 @@ def test_the_classical_proposer_splits_a_heap_into_single_parts_at_its_depth_ste
     n_flat, purity_flat = top_purity(dataclasses.replace(observation, heap=False))
     assert n_heap >= 2 * n_flat  # touching parts: one blob each, not one blob for many
     assert purity_heap > 0.7 > 0.5 > purity_flat
+
+
+def test_in_a_heap_a_grasp_whose_palm_would_meet_the_carrier_wall_ranks_below_a_free_one():
+    from binpick.detector.classical_proposer import ClassicalProposer
+    from binpick.sim.observation import capture
+
+    scene = make_scene(scene_config("heap-v0").replace(parts=2, part_types=("washer_M10",)))
+    scene.build(0)
+    centre = np.asarray(scene.cell.pick_centre, dtype=float)
+    by_wall = centre + [klt_floor_inner()[0] / 2 - 0.012, 0.0]  # its rim 2 mm from the wall's foot
+    scene.place_part(0, by_wall, 0.0)
+    scene.place_part(1, centre, 0.0)
+    scene.settle()
+    observation, truth, _ = capture(scene)
+    first, second = ClassicalProposer().propose(observation)[:2]
+    distance_px = {lab.instance: np.linalg.norm(lab.center_uv - [first.u, first.v]) for lab in truth.labels}
+    assert min(distance_px, key=distance_px.get) == 1, "the free washer comes first"
+    assert second.score < 0.5 < first.score  # the one by the wall scores a fifth: the palm would meet the wall
