@@ -8,10 +8,9 @@ import numpy as np
 
 from binpick.detector.candidates import GraspCandidate
 from binpick.detector.classical_proposer import (
-    FLAT_CLEARANCE_M,
     HEAP_EDGE_STEP_M,
     depth_steps,
-    heap_blocked,
+    grasp_blocked,
     mask_grasp,
     support_heights,
 )
@@ -30,7 +29,7 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
     binpick.sim.catalog.CLASS_NAMES.  centres: (N, 2) px grasp centres to use instead of the blob's (S0's
     learned centre), or None.  reliability: (N,) boundary quality in [0, 1], or None.  A grasp whose finger
     columns hold something taller than the part scores a fifth (in a heap: anything that would keep the
-    fingertips from reaching down the part's side, classical_proposer.heap_blocked); boxes without a blob give none.
+    fingertips from reaching down the part's side, classical_proposer.grasp_blocked); boxes without a blob give none.
     Returns the candidates, highest score first."""
     height = support_heights(frame)
     heap = getattr(frame, "heap", False)  # a bare Frame (a recorded one) does not say: not a heap
@@ -53,7 +52,7 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
         g = mask_grasp(frame, height, mask, palm=heap)
         u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None else (g.u, g.v)
         washer = g.shape_class == "washer" or CLASS_NAMES[int(cls)] == "washer"
-        blocked = heap_blocked(frame, g, washer, window) if heap else g.clearance <= FLAT_CLEARANCE_M
+        blocked = grasp_blocked(frame, g, washer, window, heap)
         out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
                                   score=float(score) * (BLOCKED_FACTOR if blocked else 1.0),
                                   confidence=float(score),

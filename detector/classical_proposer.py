@@ -2,7 +2,7 @@
 PCA axis, a class from the blob's shape, the jaw across the axis.  In a heap (Observation.heap), where
 every part touches others, the blobs are split further at depth steps between neighbours
 (HEAP_EDGE_STEP_M), a grasp counts as blocked unless its fingertips reach down the part's side
-(heap_blocked), and the highest part comes first.
+(grasp_blocked), and the highest part comes first.
 
 Where the cell allows tilted approaches (Observation.max_tilt_deg), each part is approached as its depth
 asks (surface_approach).  Class rule: a blob with a hole is a washer; an elongated blob whose widest cross-section
@@ -70,8 +70,7 @@ class ClassicalProposer:
                 continue  # the foot of a tray wall, seen in perspective
             g = mask_grasp(frame, height, mask, palm=heap)
             window = (slice(int(y), int(y + h)), slice(int(x), int(x + w)))
-            blocked = heap_blocked(frame, g, g.shape_class == "washer", window) if heap else \
-                g.clearance <= FLAT_CLEARANCE_M
+            blocked = grasp_blocked(frame, g, g.shape_class == "washer", window, heap)
             # in a heap the highest part first (the least covered); else the largest blob
             score = (0.2 if blocked else 1.0) + (float(np.median(height[mask])) if heap else 1e-4 * area)
             approach = surface_approach(frame, mask, g.shape_class == "washer", max_tilt) if max_tilt > 0 else None
@@ -112,12 +111,17 @@ def depth_steps(depth: np.ndarray, step_m: float) -> np.ndarray:
     return (spread > step_m) | ~(d > 0)
 
 
-def heap_blocked(frame: Observation, g: MaskGrasp, washer: bool, window) -> bool:
-    """In a heap, whether a grasp's finger columns would keep its fingertips (landing on the columns' highest
-    point plus the lift's tip clearance) from reaching HEAP_BITE_M below a washer's top, or halfway down any
-    other part (half its width, at the median depth of the image `window` (rows, columns) holding it), both
-    from the median surface of the part's mask (MaskGrasp.surface_clearance); or whose palm would meet
-    something on the way down (a carrier wall: MaskGrasp.palm_clearance < 0)."""
+def grasp_blocked(frame: Observation, g: MaskGrasp, washer: bool, window, heap: bool) -> bool:
+    """Whether a grasp's finger columns (or, in a heap, its palm) would stop the gripper short of the part.
+
+    On a flat support: a column holds something more than -FLAT_CLEARANCE_M above the part's top.  In a `heap`:
+    the columns would keep the fingertips (landing on their highest point plus the lift's tip clearance) from
+    reaching HEAP_BITE_M below a washer's top, or halfway down any other part (half its width, at the median
+    depth of the image `window` (rows, columns) holding it), both from the median surface of the part's mask
+    (MaskGrasp.surface_clearance); or the palm would meet something on the way down (a carrier wall:
+    MaskGrasp.palm_clearance < 0)."""
+    if not heap:
+        return g.clearance <= FLAT_CLEARANCE_M
     if washer:
         bite = HEAP_BITE_M
     else:
