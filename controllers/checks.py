@@ -38,6 +38,9 @@ class ContactMap:
         self.part_of_geom = np.full(m.ngeom, -1)
         for p in scene.parts:
             self.part_of_geom[list(p.geom_ids)] = p.index
+        # (ngeom, ngeom) bool: robot geom a touching geom b is a collision (checked every control step)
+        self.collides = (self.robot_geom[:, None] & self.env_geom[None, :]
+                         & ~(self.finger_geom[:, None] & self.floor_geom[None, :]))
 
     def check_collision(self) -> None:
         """COLLISION where the robot touches the workcell (fingertips on its floors excepted)."""
@@ -45,9 +48,10 @@ class ContactMap:
         if d.ncon == 0:
             return
         g = d.contact.geom[: d.ncon]
-        g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom: touching it is allowed
+        if g.min() < 0:
+            g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom: touching it is allowed
         for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
-            hit = self.robot_geom[a] & self.env_geom[b] & ~(self.finger_geom[a] & self.floor_geom[b])
+            hit = self.collides[a, b]
             if hit.any():
                 k = int(np.argmax(hit))
                 m = self.scene.model

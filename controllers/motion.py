@@ -33,6 +33,17 @@ def min_jerk_rate(s: np.ndarray) -> np.ndarray:
     return 30 * s**2 - 60 * s**3 + 30 * s**4
 
 
+def path_at(s: float, s_grid: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """(J,) the path (N, J) at progress s, linear between its rows at s_grid (N,, increasing): np.interp of
+    every column, with its arithmetic (bit for bit), in one step."""
+    if s >= s_grid[-1]:
+        return path[-1].copy()
+    if s <= s_grid[0]:
+        return path[0].copy()
+    j = int(np.searchsorted(s_grid, s, side="right")) - 1
+    return (path[j + 1] - path[j]) / (s_grid[j + 1] - s_grid[j]) * (s - s_grid[j]) + path[j]
+
+
 def min_jerk_duration(distance, speed, accel) -> float:
     """The shortest duration, s, of minimum-jerk moves over `distance` (scalar or per-axis array) whose peak
     speed stays within `speed` and peak acceleration within `accel` (same units per second, per second^2)."""
@@ -99,9 +110,10 @@ class Motion:
         n = max(2, int(np.ceil(max(dist / self.config.waypoint_step, ang / MAX_WAYPOINT_TURN_RAD))) + 1)
         slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_start[:3, :3], T_goal[:3, :3]])))
         path, q = [q_start.copy()], q_start.copy()
-        for s in np.linspace(0.0, 1.0, n)[1:]:
+        s_grid = np.linspace(0.0, 1.0, n)[1:]
+        for s, R in zip(s_grid, slerp(s_grid).as_matrix(), strict=True):
             T = np.eye(4)
-            T[:3, :3] = slerp([s]).as_matrix()[0]
+            T[:3, :3] = R
             T[:3, 3] = T_start[:3, 3] + s * (T_goal[:3, 3] - T_start[:3, 3])
             res = self.ik.solve(T, q, q_posture=q)
             if not res.converged:
@@ -128,7 +140,7 @@ class Motion:
         for k in range(1, steps + 1):
             x = k / steps
             s = float(min_jerk(np.array(x)))
-            q = np.array([np.interp(s, s_grid, path[:, j]) for j in range(6)])
+            q = path_at(s, s_grid, path)
             q_dot = slopes[min(int(s * (len(path) - 1)), len(path) - 2)] * float(min_jerk_rate(np.array(x))) / duration
             self.scene.data.ctrl[act] = q + self.lag_s * q_dot  # the servo lag fed forward
             self.step(phase)

@@ -76,7 +76,7 @@ def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], seq
     """Write the images of a frame, then its JSON (the JSON marks the frame complete).  origin: the scene id,
     scene seed and seed stream the frame's scene came from."""
     depth_mm = np.where(np.isfinite(frame.depth), np.round(frame.depth * 1000.0), 0).clip(0, 65535)
-    _imwrite(root / "rgb" / f"{fid}.png", frame.rgb[..., ::-1])
+    _imwrite(root / "rgb" / f"{fid}.png", frame.rgb[..., ::-1], _RGB_PNG)
     _imwrite(root / "depth" / f"{fid}.png", depth_mm.astype(np.uint16))
     _imwrite(root / "masks" / f"{fid}.png", (frame.seg + 1).astype(np.uint16))
     if float_depth:
@@ -102,8 +102,13 @@ def read_image(root: Path, kind: str, fid: str, flags: int = cv2.IMREAD_UNCHANGE
     return img
 
 
-def _imwrite(path: Path, img: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), img):
+# A camera image's noise leaves zlib's string matching nothing to find: Huffman coding alone writes the same
+# pixels smaller, and faster.
+_RGB_PNG = (cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY)
+
+
+def _imwrite(path: Path, img: np.ndarray, params: tuple[int, ...] = ()) -> None:
+    if not cv2.imwrite(str(path), img, params):
         raise OSError(f"could not write {path}")
 
 

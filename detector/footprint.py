@@ -61,6 +61,9 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
     depth = frame.depth[V0:V1 + 1, U0:U1 + 1].ravel()
     ok = np.isfinite(depth) & (depth > 0)
     uu, vv = uu.ravel()[ok], vv.ravel()[ok]
+    point_of_pixel = np.full(ok.size, -1)  # the union window's pixels -> their point's index (-1: no depth)
+    point_of_pixel[ok] = np.arange(uu.size)
+    point_of_pixel = point_of_pixel.reshape(V1 - V0 + 1, U1 - U0 + 1)
     pts = backproject(np.column_stack([uu, vv]), depth[ok], frame.K, frame.T_world_camera)
     if approach is None:  # in the horizontal plane, as the recorded rows were computed
         rel, heights = pts[:, :2] - centre[:2], pts[:, 2]
@@ -71,11 +74,14 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
         along, side = rel @ jaw_, np.abs(rel @ side_)
         for s, sign in enumerate(SIGNS):
             u0, v0, u1, v1 = windows[2 * a + s]
-            signed = sign * along
-            inside = ((uu >= u0) & (uu <= u1) & (vv >= v0) & (vv <= v1)
-                      & (signed >= inner) & (signed <= outer) & (side <= across / 2))
+            if u1 < u0 or v1 < v0:  # outside the image
+                continue
+            in_window = point_of_pixel[v0 - V0:v1 - V0 + 1, u0 - U0:u1 - U0 + 1].ravel()  # in raster order
+            in_window = in_window[in_window >= 0]
+            signed = sign * along[in_window]
+            inside = (signed >= inner) & (signed <= outer) & (side[in_window] <= across / 2)
             if inside.any():
-                tops[a, s] = top_quantile(heights[inside])
+                tops[a, s] = top_quantile(heights[in_window[inside]])
     return tops
 
 

@@ -13,6 +13,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from binpick.sim.camera import Frame, project
 
@@ -121,13 +122,15 @@ def ground_truth(scene, frame: Frame, camera: str) -> list[PartLabel]:
     H, W = frame.shape
     full = scene.renderer.isolated_masks(camera, [p.index for p in scene.parts])
     f = frame.K[0, 0]
+    visible_px = np.bincount(frame.seg.ravel() + 1, minlength=len(scene.parts) + 1)[1:]  # one pass over the image
+    extents = ndimage.find_objects(frame.seg + 1)  # each part's (rows, columns) slices, None where unseen
     labels = []
     for part in scene.parts:
         pt = part.type
-        ys, xs = np.nonzero(frame.seg == part.index)
-        visible = int(xs.size)
+        visible = int(visible_px[part.index])
         full_px = int(full[part.index].sum())
-        box = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1) if visible else None
+        rows, cols = extents[part.index] if part.index < len(extents) and visible else (None, None)
+        box = (cols.start, rows.start, cols.stop, rows.stop) if visible else None
         area = (box[2] - box[0]) * (box[3] - box[1]) if box else 0
         centre, jaw, free, uv, z, angle = _grasp_in_image(scene, part, frame.K, frame.T_world_camera)
         labels.append(PartLabel(

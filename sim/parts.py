@@ -111,6 +111,11 @@ class Primitive:
             return trimesh.convex.convex_hull(self.vertices)
         return hexprism_mesh(self.size[0], self.size[1])
 
+    @functools.cached_property
+    def local_vertices_faces(self) -> tuple[list[float], list[int]]:
+        """mesh_local() as MjSpec mesh data (flat vertex coordinates, m; flat face indices), made once."""
+        return mesh_vertices_faces(self.mesh_local())
+
     def mesh(self) -> trimesh.Trimesh:
         """Visual mesh of the primitive in the part frame."""
         m = self.mesh_local()
@@ -118,6 +123,12 @@ class Primitive:
         T[:3, :3], T[:3, 3] = _quat_matrix(self.quat), self.pos
         m.apply_transform(T)
         return m
+
+
+def mesh_vertices_faces(mesh: trimesh.Trimesh) -> tuple[list[float], list[int]]:
+    """A mesh as MjSpec's uservert / userface lists: (3 V,) float32 coordinates, m, and (3 F,) int32 indices."""
+    return (np.asarray(mesh.vertices, dtype=np.float32).ravel().tolist(),
+            np.asarray(mesh.faces, dtype=np.int32).ravel().tolist())
 
 
 def hexprism_mesh(corner_radius: float, half_length: float) -> trimesh.Trimesh:
@@ -253,6 +264,11 @@ class PartType:
             return self.visual.copy()
         drawn = (*(self.primitives if self.draw_collision else ()), *self.extra_visuals)
         return trimesh.util.concatenate([p.mesh() for p in drawn])
+
+    @functools.cached_property
+    def visual_vertices_faces(self) -> tuple[list[float], list[int]]:
+        """visual_mesh() as MjSpec mesh data, made once per part type (a scene build adds it to every spec)."""
+        return mesh_vertices_faces(self.visual_mesh())
 
     # ---- mass ---------------------------------------------------------------------
     @property

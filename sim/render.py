@@ -14,6 +14,7 @@ from binpick.sim.timing import timed
 _FAR = 1e6
 _OBJ_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)
 _OBJ_FLEX = int(mujoco.mjtObj.mjOBJ_FLEX)
+_SEGMENT, _IDCOLOR = int(mujoco.mjtRndFlag.mjRND_SEGMENT), int(mujoco.mjtRndFlag.mjRND_IDCOLOR)
 SHINY_SPECULAR = 0.7  # parts of materials this specular lose depth pixels (sensor.specular_dropout)
 
 
@@ -78,19 +79,31 @@ class SceneRenderer:
             self.renderer.disable_depth_rendering()
 
     def _segmentation(self) -> np.ndarray:
-        self.renderer.enable_segmentation_rendering()
+        """The part instance of every pixel of the scene as updated: an RGB pass in MuJoCo's segment-id colours
+        (mjRND_SEGMENT, mjRND_IDCOLOR: pixel colour r + 256 g + 65536 b = the drawn geom's segid + 1, 0 for the
+        background) looked up in one table.  The same image as the renderer's segmentation mode, without its
+        per-pixel (object id, object type) image."""
+        scn = self.renderer.scene
+        flags = scn.flags
+        saved = flags[_SEGMENT], flags[_IDCOLOR]
+        flags[_SEGMENT] = flags[_IDCOLOR] = 1
         try:
             with timed("render"):
                 raw = self.renderer.render()
         finally:
-            self.renderer.disable_segmentation_rendering()
-        objid, objtype = raw[..., 0], raw[..., 1]
-        is_geom = (objtype == _OBJ_GEOM) & (objid >= 0)
-        seg = np.full(objid.shape, -1, dtype=np.int32)
-        seg[is_geom] = self.geom_instance[objid[is_geom]]
-        is_flex = (objtype == _OBJ_FLEX) & (objid >= 0)
-        seg[is_flex] = self.flex_instance[objid[is_flex]]
-        return seg
+            flags[_SEGMENT], flags[_IDCOLOR] = saved
+        instance_of_segid = np.full(scn.ngeom + 1, -1, dtype=np.int32)  # index segid + 1; 0: background
+        for j in range(scn.ngeom):
+            g = scn.geoms[j]
+            if g.segid >= 0 and g.objid >= 0:
+                if g.objtype == _OBJ_GEOM:
+                    instance_of_segid[g.segid + 1] = self.geom_instance[g.objid]
+                elif g.objtype == _OBJ_FLEX:
+                    instance_of_segid[g.segid + 1] = self.flex_instance[g.objid]
+        segid = raw[..., 0].astype(np.int32)
+        segid |= raw[..., 1].astype(np.int32) << 8
+        segid |= raw[..., 2].astype(np.int32) << 16
+        return instance_of_segid[segid]
 
     def segmentation(self, camera: str) -> np.ndarray:
         """(H, W) int32 part instance index per pixel, -1 where no part is seen."""

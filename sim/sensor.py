@@ -53,8 +53,9 @@ def apply_sensor(rgb: np.ndarray, depth: np.ndarray, seg: np.ndarray, K: np.ndar
         rgb = cv2.filter2D(rgb, -1, kernel, borderType=cv2.BORDER_REPLICATE)
     if config.rgb_noise or config.rgb_shot:
         level = rgb.astype(np.float32)
-        sigma = np.sqrt(config.rgb_noise**2 + config.rgb_shot * level)  # read noise and shot noise, 8-bit levels
-        noisy = level + rng.normal(0.0, 1.0, rgb.shape).astype(np.float32) * sigma
+        sigma = (np.sqrt(config.rgb_noise**2 + config.rgb_shot * level) if config.rgb_shot  # read and shot noise,
+                 else np.sqrt(np.float32(config.rgb_noise**2)))  # 8-bit levels (read noise alone: one sigma)
+        noisy = level + rng.standard_normal(rgb.shape).astype(np.float32) * sigma
         rgb = np.clip(np.round(noisy), 0, 255).astype(np.uint8)
     valid = np.isfinite(depth) & (depth > 0)
     missing = np.zeros_like(valid)
@@ -64,6 +65,6 @@ def apply_sensor(rgb: np.ndarray, depth: np.ndarray, seg: np.ndarray, K: np.ndar
         missing |= shiny & (rng.uniform(size=depth.shape) < config.specular_dropout)
     if config.depth_noise:
         sigma = config.depth_noise * np.power(depth, config.depth_noise_power, where=valid, out=np.zeros_like(depth))
-        depth = depth + rng.normal(0.0, 1.0, depth.shape).astype(np.float32) * sigma
+        depth = depth + rng.standard_normal(depth.shape).astype(np.float32) * sigma
     depth[missing] = 0.0
     return rgb, depth.astype(np.float32), seg

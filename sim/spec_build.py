@@ -157,13 +157,12 @@ def add_wrist_camera(spec: mujoco.MjSpec, fovy: float) -> None:
     gripper.add_camera(name=WRIST_CAMERA, pos=list(WRIST_CAMERA_POS), quat=[0.0, 1.0, 0.0, 0.0], fovy=fovy)
 
 
-def mesh_name(spec: mujoco.MjSpec, name: str, make_mesh) -> str:
-    """The spec's mesh `name`, added from make_mesh() (a trimesh) the first time it is asked for."""
+def mesh_name(spec: mujoco.MjSpec, name: str, vertices_faces: tuple[list[float], list[int]]) -> str:
+    """The spec's mesh `name`, added from vertices_faces (parts.mesh_vertices_faces) the first time it is asked
+    for."""
     if spec.mesh(name) is None:
-        mesh = make_mesh()
         m = spec.add_mesh(name=name)
-        m.uservert = np.asarray(mesh.vertices, dtype=np.float32).ravel().tolist()
-        m.userface = np.asarray(mesh.faces, dtype=np.int32).ravel().tolist()
+        m.uservert, m.userface = vertices_faces
     return name
 
 
@@ -182,11 +181,11 @@ def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, oc
                   group=3, condim=6, friction=[0.5, 0.01, rolling_friction], solref=[0.002, 1.0],
                   solimp=[0.95, 0.99, 0.0005, 0.5, 2], rgba=rgba.tolist())
         if prim.kind == "hexprism":
-            mesh = mesh_name(spec, f"hex_{prim.size[0]:.5f}_{prim.size[1]:.5f}", prim.mesh_local)
+            mesh = mesh_name(spec, f"hex_{prim.size[0]:.5f}_{prim.size[1]:.5f}", prim.local_vertices_faces)
             g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **kw)
         elif prim.kind == "convex":  # a piece of a mesh part's convex decomposition
             g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name(spec, f"{pt.name}_hull{k}",
-                                                                                  prim.mesh_local), **kw)
+                                                                                  prim.local_vertices_faces), **kw)
         elif prim.kind == "cylinder":
             g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[*prim.size, 0.0], **kw)
         else:
@@ -197,7 +196,7 @@ def add_part(spec: mujoco.MjSpec, index: int, pt: PartType, rgba: np.ndarray, oc
         body.explicitinertial = True
         body.mass, body.ipos, body.inertia, body.iquat = pt.mass, list(com), list(moments), list(axes)
     body.add_geom(name=f"part{index}_v", type=mujoco.mjtGeom.mjGEOM_MESH,
-                  meshname=mesh_name(spec, f"visual_{pt.name}", pt.visual_mesh), contype=0, conaffinity=0,
+                  meshname=mesh_name(spec, f"visual_{pt.name}", pt.visual_vertices_faces), contype=0, conaffinity=0,
                   group=2, density=0.0, material=mat.name)
     if occluder:
         body.add_geom(name=occluder_name(index), type=mujoco.mjtGeom.mjGEOM_BOX, size=[1e-5] * 3, contype=0,

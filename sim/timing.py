@@ -6,21 +6,26 @@ two perf_counter calls per counted call (well under a microsecond)."""
 
 from __future__ import annotations
 
-import contextlib
 import time
 
 _TOTALS = {"physics_s": 0.0, "physics_steps": 0, "render_s": 0.0, "renders": 0, "ik_s": 0.0, "ik_solves": 0}
 
 
-@contextlib.contextmanager
-def timed(kind: str, count: int = 1):
-    """Add the time inside to KIND_s and `count` to the matching counter (kind: physics, render, ik)."""
-    t = time.perf_counter()
-    try:
-        yield
-    finally:
-        _TOTALS[f"{kind}_s"] += time.perf_counter() - t
-        _TOTALS[_COUNTERS[kind]] += count
+class timed:
+    """with timed(kind, count): add the time inside to KIND_s and `count` to the matching counter (kind: physics,
+    render, ik).  A class, not a generator: it runs on every control step."""
+
+    __slots__ = ("kind", "count", "t")
+
+    def __init__(self, kind: str, count: int = 1) -> None:
+        self.kind, self.count = kind, count
+
+    def __enter__(self) -> None:
+        self.t = time.perf_counter()
+
+    def __exit__(self, *exc) -> None:
+        _TOTALS[f"{self.kind}_s"] += time.perf_counter() - self.t
+        _TOTALS[_COUNTERS[self.kind]] += self.count
 
 
 _COUNTERS = {"physics": "physics_steps", "render": "renders", "ik": "ik_solves"}

@@ -67,3 +67,15 @@ def test_gripper_constants_match_the_mjcf():
         np.testing.assert_allclose([2 * half[0], 2 * half[1]], PAD_SIZE_M)
     lo, hi = m.joint("left_finger").range
     assert 2 * (hi - lo) == GRIPPER_STROKE
+
+
+def test_path_at_is_np_interp_of_every_joint():
+    from binpick.controllers.motion import path_at
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        n = int(rng.integers(2, 30))
+        s_grid, path = np.linspace(0.0, 1.0, n), rng.normal(size=(n, 6))
+        for s in np.concatenate([rng.uniform(-0.1, 1.1, 8), s_grid]):
+            want = np.array([np.interp(s, s_grid, path[:, j]) for j in range(6)])
+            assert np.array_equal(path_at(float(s), s_grid, path), want)
