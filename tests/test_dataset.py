@@ -199,3 +199,22 @@ def test_a_scene_that_blows_up_is_drawn_again_and_said_so(tmp_path, capsys):
     always = SceneConfig(parts=2, width=160, height=120, fault=FaultConfig(settle_blowup=1.0))
     with pytest.raises(SimulationInvalid, match="in 4 scene draws"):
         generate(DatagenSpec(scene="bin-v0", scene_config=always, frames=1, seed=5), tmp_path / "e", progress=False)
+
+
+@pytest.mark.parametrize("scene", ["bin-v0", "bags-v0", "household-v0", "heap-mixed-v0"])
+def test_datagen_makes_the_recorded_frames(scene):
+    """Speed-ups keep the dataset: the frames of tests/golden/frames.json (tests/golden/record_frames.py), pixel
+    for pixel and record for record."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from golden.record_frames import DATASETS, GOLDEN_FRAMES, frame_digests
+
+    want = json.loads(GOLDEN_FRAMES.read_text())[scene]
+    _, frames, options = next(d for d in DATASETS if d[0] == scene)
+    got = frame_digests(scene, frames, options)
+    assert sorted(got) == sorted(want)
+    for fid, digests in want.items():
+        changed = [k for k in digests if got[fid][k] != digests[k]]
+        assert not changed, f"{scene} frame {fid}: {', '.join(changed)} differ from the recorded frame"
