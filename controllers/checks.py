@@ -73,8 +73,11 @@ class ContactMap:
     def pinched(self) -> set[int]:
         """Instances touched by both fingers now."""
         d = self.scene.data
+        if d.ncon == 0:
+            return set()
         g = d.contact.geom[: d.ncon]
-        g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom
+        if g.min() < 0:
+            g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom
         finger, part = np.concatenate([g[:, 0], g[:, 1]]), self.part_of_geom[np.concatenate([g[:, 1], g[:, 0]])]
         on_part = part >= 0
         left = set(part[on_part & self.left_geom[finger]].tolist())
