@@ -87,7 +87,9 @@ def write_frame(root: Path, fid: str, frame: Frame, labels: list[PartLabel], seq
         "camera": camera, **(origin or {}),
         "labels": [dict(lab.to_dict(), labeled=is_labeled(lab)) for lab in labels],
     }
-    write_json_atomic(root / "frames" / f"{fid}.json", record, indent=None)
+    # Not fsync'ed, as its images are not (a lost machine can lose both, a killed run neither): syncing the record
+    # alone promised nothing and cost 3-4 ms a frame.
+    write_json_atomic(root / "frames" / f"{fid}.json", record, indent=None, sync=False)
 
 
 def read_image(root: Path, kind: str, fid: str, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:

@@ -121,15 +121,17 @@ def read_rows(path: Path) -> list[dict]:
     return out
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """`path` appears whole or not at all: written to a temporary file beside it, fsync'ed, renamed over it.
-    A failed write (a full disk) removes the temporary file and names the path."""
+def write_bytes_atomic(path: Path, data: bytes, sync: bool = True) -> None:
+    """`path` appears whole or not at all: written to a temporary file beside it, fsync'ed (unless not `sync`:
+    then whole after a killed process, not after a lost machine), renamed over it.  A failed write (a full disk)
+    removes the temporary file and names the path."""
     tmp = path.with_name(path.name + ".tmp")
     try:
         with open(tmp, "wb") as f:
             _write_failing(f, data)
             f.flush()
-            os.fsync(f.fileno())
+            if sync:
+                os.fsync(f.fileno())
         os.replace(tmp, path)
     except OSError as e:
         with contextlib.suppress(OSError):
@@ -137,13 +139,13 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         raise OSError(e.errno, f"could not write {path}: {e.strerror}") from None
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    write_bytes_atomic(path, text.encode("utf-8"))
+def write_text_atomic(path: Path, text: str, sync: bool = True) -> None:
+    write_bytes_atomic(path, text.encode("utf-8"), sync)
 
 
-def write_json_atomic(path: Path, obj, indent: int | None = 2) -> None:
+def write_json_atomic(path: Path, obj, indent: int | None = 2, sync: bool = True) -> None:
     """JSON (keys sorted) to `path`, atomically."""
-    write_text_atomic(path, json.dumps(obj, indent=indent, sort_keys=indent is not None) + "\n")
+    write_text_atomic(path, json.dumps(obj, indent=indent, sort_keys=indent is not None) + "\n", sync)
 
 
 def cache_dir(kind: str) -> Path:
