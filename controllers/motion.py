@@ -183,13 +183,18 @@ class Motion:
         steps = max(1, int(np.ceil(duration / cfg.control_dt)))
         t0, g0 = d.time, float(d.ctrl[grip])
         q_prev = self.q_cmd if self.q_cmd is not None else self.q_arm
+        slerp, rotations = None, None  # made again only when an end's orientation changes (a belt only translates)
         for k in range(1, steps + 1):
             t = t0 + k * cfg.control_dt
             s = float(min_jerk(np.array(k / steps)))
             A, B = start_at(t), goal_at(t)
             T = np.eye(4)
             T[:3, 3] = (1 - s) * A[:3, 3] + s * B[:3, 3]
-            T[:3, :3] = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A[:3, :3], B[:3, :3]])))([s]).as_matrix()[0]
+            if rotations is None or not (np.array_equal(A[:3, :3], rotations[0])
+                                         and np.array_equal(B[:3, :3], rotations[1])):
+                rotations = np.stack([A[:3, :3], B[:3, :3]])
+                slerp = Slerp([0.0, 1.0], Rotation.from_matrix(rotations))
+            T[:3, :3] = slerp([s]).as_matrix()[0]
             res = self.ik.solve(T, q_prev, q_posture=q_prev)
             if not res.converged:
                 raise Failure(Outcome.IK_FAIL, f"IK lost the moving part in {phase.value}")
