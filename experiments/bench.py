@@ -21,7 +21,7 @@ from binpick.experiments.datagen import DatagenSpec, generate
 from binpick.experiments.trials import TrialRunner, TrialSpec, run_trials
 from binpick.sim import timing
 from binpick.sim.config import SCENES, scene_config
-from binpick.sim.files import write_json_atomic, write_text_atomic
+from binpick.sim.files import read_json, write_json_atomic, write_text_atomic
 from binpick.sim.poses import tool_down_pose
 from binpick.sim.robot import HOME_QPOS
 from binpick.sim.scene import TOP_CAMERA, Scene
@@ -181,6 +181,42 @@ def scene_table(report: dict) -> str:
     rows = [[s, *(f"{report[f'{s}.{key}']:.{digits}f}" for key, _, digits in SCENE_COLUMNS)] for s in scenes]
     return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
                      + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+COMPARED = (("datagen_steady_frames_per_s_1_workers", "datagen frames/s once started, 1 worker", 1),
+            ("datagen_steady_frames_per_s_2_workers", "datagen frames/s once started, 2 workers", 1),
+            ("datagen_frames_per_s_2_workers", "datagen frames/s, whole command, 2 workers", 1),
+            ("render_frame_fps", "sensor frames/s (RGB, depth, segmentation, sensor model)", 1),
+            ("seconds_per_trial_1_workers", "bin-v0 s/trial, 1 worker", 2),
+            ("seconds_per_trial_2_workers", "bin-v0 s/trial, 2 workers", 2))
+
+
+def compare_table(before: dict, after: dict) -> str:
+    """Markdown of two bench.json reports of one machine side by side: the headline figures, then per scene the
+    seconds per trial, the overhead over physics + render (%) and trials per minute on two workers."""
+    lines = ["| figure | before | after |", "|---|---|---|"]
+    lines += [f"| {title} | {before[key]:.{digits}f} | {after[key]:.{digits}f} |" for key, title, digits in COMPARED
+              if key in before and key in after]
+    measured = {k.split(".")[0] for k in after if k.endswith(".seconds_per_trial") and k in before}
+    scenes = [s for s in SCENES if s in measured] + sorted(measured - set(SCENES))  # bench.json sorts its keys
+    lines += ["", "| scene | s/trial before / after | physics s before / after | overhead over physics + render, "
+              "% before / after | trials/min on 2 workers before / after |", "|---|---|---|---|---|"]
+    for s in scenes:
+        cells = [f"{before[f'{s}.{key}']:.{digits}f} / {after[f'{s}.{key}']:.{digits}f}"
+                 for key, digits in (("seconds_per_trial", 2), ("physics_s_per_trial", 2), ("overhead_pct", 0),
+                                     ("trials_per_min_2_workers", 1))]
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def compare_reports(before_dir: Path, after_dir: Path, out: Path) -> str:
+    """compare_table of BEFORE_DIR/bench.json and AFTER_DIR/bench.json, written to out/compare.md."""
+    before, after = (read_json(Path(d) / "bench.json", "a binpick bench report",
+                               hint="; make it with `binpick bench --out DIR`") for d in (before_dir, after_dir))
+    table = (f"# binpick bench: {before_dir} (before) and {after_dir} (after)\n\n" + compare_table(before, after))
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "compare.md", table)
+    return table
 
 
 def run_bench(out: Path, trials: int = 10, scene_trials: int = 3, datagen_frames: int = 60) -> dict:

@@ -38,3 +38,23 @@ def test_the_heap_bench_measures_a_small_heap(tmp_path):
 def test_datagen_throughput_is_measured_on_one_and_two_workers():
     report = bench_datagen(4)
     assert all(report[f"datagen_{kind}frames_per_s_{w}_workers"] > 0 for kind in ("", "steady_") for w in (1, 2))
+
+
+def test_two_reports_are_compared_side_by_side(tmp_path):
+    import json
+
+    from binpick.experiments.cli import main
+
+    before = {"datagen_steady_frames_per_s_2_workers": 10.0, "bits-v0.seconds_per_trial": 0.2,
+              "bits-v0.physics_s_per_trial": 0.05, "bits-v0.overhead_pct": 100.0,
+              "bits-v0.trials_per_min_2_workers": 400.0}
+    after = {**before, "datagen_steady_frames_per_s_2_workers": 15.0, "bits-v0.seconds_per_trial": 0.15}
+    for name, report in (("before", before), ("after", after)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "bench.json").write_text(json.dumps(report))
+    assert main(["bench", "--compare", str(tmp_path / "before"), str(tmp_path / "after"), "--out",
+                 str(tmp_path / "cmp")]) == 0
+    table = (tmp_path / "cmp" / "compare.md").read_text()
+    assert "| datagen frames/s once started, 2 workers | 10.0 | 15.0 |" in table
+    assert "| bits-v0 | 0.20 / 0.15 | 0.05 / 0.05 | 100 / 100 | 400.0 / 400.0 |" in table
+    assert main(["bench", "--compare", str(tmp_path / "nowhere"), str(tmp_path / "after")]) == 2

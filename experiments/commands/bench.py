@@ -32,6 +32,8 @@ def add_arguments(p) -> None:
     add_workers(p, low=2, default=2)
     add_seed(p, "--soak: run seed; --heaps: the heaps' scene seed")
     p.add_argument("--resume", action="store_true", help="--soak: continue the soak in --out")
+    p.add_argument("--compare", nargs=2, type=Path, metavar=("BEFORE", "AFTER"),
+                   help="instead: two reports' folders (bench.json of one machine) side by side, in --out/compare.md")
 
 
 def run(args) -> int:
@@ -43,6 +45,10 @@ def run(args) -> int:
         from binpick.experiments.heap_bench import run_heap_bench
 
         print(run_heap_bench(args.out, seed=args.seed)["markdown"])
+    elif args.compare:
+        from binpick.experiments.bench import compare_reports
+
+        print(compare_reports(*args.compare, args.out), end="")
     elif args.soak is not None:
         from binpick.experiments.soak import run_soak
 
