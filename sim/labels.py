@@ -129,8 +129,10 @@ def ground_truth(scene, frame: Frame, camera: str) -> list[PartLabel]:
         pt = part.type
         visible = int(visible_px[part.index])
         full_px = int(full[part.index].sum())
-        rows, cols = extents[part.index] if part.index < len(extents) and visible else (None, None)
-        box = (cols.start, rows.start, cols.stop, rows.stop) if visible else None
+        box = None
+        if visible:
+            rows, cols = extents[part.index]
+            box = (cols.start, rows.start, cols.stop, rows.stop)
         area = (box[2] - box[0]) * (box[3] - box[1]) if box else 0
         centre, jaw, free, uv, z, angle = _grasp_in_image(scene, part, frame.K, frame.T_world_camera)
         labels.append(PartLabel(
