@@ -12,8 +12,10 @@ import pytest
 from binpick.experiments.cli import main
 
 ROOT = Path(__file__).parents[1]
-MARKER = re.compile(r"<!-- (binpick (?:report|leaderboard) [^>]*?) -->\n((?:\|.*\n)+)")
-SHIPPED = ("attempts.jsonl.gz", "metrics.json", "rounds.jsonl.gz", "suite.json")  # what a shipped folder holds
+# the command, then its printed table; or a bold title, then a table, for each of its scenes (--table sweep)
+MARKER = re.compile(r"<!-- (binpick (?:report|leaderboard) [^>]*?) -->\n"
+                    r"((?:\*\*.*\n\n)?(?:\|.*\n)+(?:\n\*\*.*\n\n(?:\|.*\n)+)*)")
+SHIPPED = ("attempts.jsonl.gz", "metrics.json", "rounds.jsonl.gz", "suite.json", "sweep.json")  # a shipped folder's
 
 
 def _tables() -> list[tuple[str, str]]:
@@ -36,4 +38,7 @@ def test_readme_table_equals_what_the_report_makes_from_the_shipped_rows(command
     assert dirs and shipped == dirs, f"{command}: the rows it reads are not shipped"
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "".join(line for line in printed.splitlines(keepends=True) if line.startswith("|")) == table
+    def rows(text: str) -> str:
+        return "".join(line for line in text.splitlines(keepends=True) if line.startswith("|"))
+
+    assert rows(printed) == rows(table)
