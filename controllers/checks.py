@@ -44,12 +44,7 @@ class ContactMap:
 
     def check_collision(self) -> None:
         """COLLISION where the robot touches the workcell (fingertips on its floors excepted)."""
-        d = self.scene.data
-        if d.ncon == 0:
-            return
-        g = d.contact.geom[: d.ncon]
-        if g.min() < 0:
-            g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom: touching it is allowed
+        g = _geom_pairs(self.scene.data)  # touching a soft part is allowed
         for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
             hit = self.collides[a, b]
             if hit.any():
@@ -64,25 +59,25 @@ class ContactMap:
         qpos = scene.data.qpos.copy()
         qpos[scene.arm_qadr] = q_arm
         self._scratch = contacts_at(scene.model, qpos, self._scratch)
-        scratch = self._scratch
-        g = scratch.contact.geom[: scratch.ncon]
-        g = g[(g >= 0).all(axis=1)]
+        g = _geom_pairs(self._scratch)
         return not any((self.robot_geom[a] & self.env_geom[b] & ~self.floor_geom[b]).any()
                        for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])))
 
     def pinched(self) -> set[int]:
         """Instances touched by both fingers now."""
-        d = self.scene.data
-        if d.ncon == 0:
-            return set()
-        g = d.contact.geom[: d.ncon]
-        if g.min() < 0:
-            g = g[(g >= 0).all(axis=1)]  # a flex (a soft part) has no geom
+        g = _geom_pairs(self.scene.data)
         finger, part = np.concatenate([g[:, 0], g[:, 1]]), self.part_of_geom[np.concatenate([g[:, 1], g[:, 0]])]
         on_part = part >= 0
         left = set(part[on_part & self.left_geom[finger]].tolist())
         right = set(part[on_part & self.right_geom[finger]].tolist())
         return left & right
+
+
+def _geom_pairs(d) -> np.ndarray:
+    """(n, 2) geom ids of the contacts in MjData d between two geoms: a contact with a flex (a soft part), which
+    has no geom, is left out (filtered only where there is one: this runs every control step)."""
+    g = d.contact.geom[: d.ncon]
+    return g[(g >= 0).all(axis=1)] if d.ncon and g.min() < 0 else g
 
 
 class Heights:

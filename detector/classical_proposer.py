@@ -21,14 +21,14 @@ import numpy as np
 from binpick.detector.candidates import GraspCandidate
 from binpick.detector.classical.angle import pca_angle_of
 from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
-from binpick.detector.footprint import column_tops, column_tops_many
+from binpick.detector.footprint import column_tops_many, palm_clearance
 from binpick.detector.lifting import LiftConfig
 from binpick.sim.camera import backproject, horizontal_axis
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
 from binpick.sim.observation import Observation
 from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
-from binpick.sim.robot import JAW_MARGIN_M, PALM_ABOVE_TIP_M, PALM_M
+from binpick.sim.robot import JAW_MARGIN_M
 
 FREE_ANGLES = np.linspace(0.0, np.pi, 8, endpoint=False)
 FINGER_M = (0.013, 0.017)
@@ -199,9 +199,6 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray, palm: b
     best = int(np.argmax(clearances))  # the first of equals, as the angles are listed
     clearance, angle = clearances[best], angles[best]
     surface_clearance = float(centre[2] - highest[best]) if np.isfinite(highest[best]) else 1.0
-    palm_clearance = float("inf")
-    if palm:
-        palm_top = max(column_tops(frame, centre, jaws[best], 0.0, PALM_M[0], PALM_M[1]))
-        palm_clearance = float(centre[2] + PALM_ABOVE_TIP_M - palm_top) if np.isfinite(palm_top) else float("inf")
+    palm_room = palm_clearance(frame, centre, jaws[best], centre[2]) if palm else float("inf")
     return MaskGrasp(u=u, v=v, angle=float(angle), width_px=width_px, shape_class=cls, clearance=clearance,
-                     surface_clearance=surface_clearance, palm_clearance=palm_clearance)
+                     surface_clearance=surface_clearance, palm_clearance=palm_room)

@@ -12,6 +12,7 @@ import numpy as np
 
 from binpick.sim.camera import backproject, project
 from binpick.sim.observation import Observation
+from binpick.sim.robot import PALM_ABOVE_TIP_M, PALM_M
 
 COLUMN_HEIGHT = 0.06  # m: the camera may see a column's contents up to this far above its foot
 TOP_QUANTILE = 97.5  # percent: a column's top is this quantile of its heights, robust to depth noise (the
@@ -31,6 +32,16 @@ def column_tops(frame: Observation, centre: np.ndarray, jaw: np.ndarray, inner: 
     """
     tops = column_tops_many(frame, centre, np.asarray(jaw, dtype=float)[None], inner, outer, across, approach)[0]
     return float(tops[0]), float(tops[1])
+
+
+def palm_clearance(frame: Observation, centre: np.ndarray, jaw: np.ndarray, centre_height: float,
+                   approach: np.ndarray | None = None) -> float:
+    """How far the palm's underside, PALM_ABOVE_TIP_M above the fingertips, stays above the highest point under
+    its footprint (sim.robot.PALM_M about `centre`, along `jaw`) with the fingertips at centre_height (world z, or
+    the height along -approach), m: < 0 where it would meet something on the way down (a carrier wall), +inf
+    where nothing is seen under it."""
+    top = max(column_tops(frame, centre, jaw, 0.0, PALM_M[0], PALM_M[1], approach=approach))
+    return float(centre_height + PALM_ABOVE_TIP_M - top)
 
 
 def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, inner: float, outer: float,

@@ -21,14 +21,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from binpick.detector.candidates import GraspCandidate
-from binpick.detector.footprint import column_tops, column_tops_many
+from binpick.detector.footprint import column_tops_many, palm_clearance
 from binpick.sim.camera import horizontal_axis
 from binpick.sim.errors import ConfigError
 from binpick.sim.labels import PartLabel
 from binpick.sim.observation import Observation, Truth
 from binpick.sim.physics import contacts_at
 from binpick.sim.poses import DOWN, limit_tilt, tilt_deg
-from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M, PALM_ABOVE_TIP_M, PALM_M
+from binpick.sim.robot import JAW_MARGIN_M, PAD_SIZE_M
 
 FREE_JAW_ANGLES = np.linspace(0.0, np.pi, 12, endpoint=False)
 MIN_VISIBILITY = 0.3
@@ -128,8 +128,7 @@ class OracleProposer:
     def _palm_blocked(self, label: PartLabel, angle: float, frame: Observation, approach) -> bool:
         """Whether the palm would meet a wall (or a taller neighbour) before the fingertips reach the part."""
         jaw, centre_h = self._jaw(label, angle, frame, approach)
-        tops = column_tops(frame, label.grasp_point_world, jaw, 0.0, PALM_M[0], PALM_M[1], approach=approach)
-        return max(tops) > centre_h + PALM_ABOVE_TIP_M
+        return palm_clearance(frame, label.grasp_point_world, jaw, centre_h, approach) < 0.0
 
     def _fingers_blocked(self, label: PartLabel, angles, frame: Observation, seg: np.ndarray,
                          approach: np.ndarray | None = None) -> list[float]:
