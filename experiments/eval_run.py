@@ -140,6 +140,7 @@ def _collect(proposer, root: Path, ids: list[str], image_of: dict, rects_of: dic
                     c.err_px.append(e)
                     c.err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
         if hasattr(proposer, "detect"):  # every box above the floor, before any grasp stage: mAP as the field takes it
+            c.boxed = True  # a detector has AP even where nothing it proposes clears its own threshold
             c.detections += [_detection(image_id, d.box, d.score, d.class_id) for d in proposer.detect(obs)]
         if len(c.examples) < EXAMPLES:
             c.examples.append(pictures.proposals_image(frame, candidates))

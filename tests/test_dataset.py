@@ -167,6 +167,17 @@ def test_stats_and_report(tiny, tmp_path):
         write_report([tmp_path / "st"], tmp_path / "rep2")
 
 
+def test_a_detector_with_nothing_above_its_threshold_still_has_its_ap(tiny, tmp_path):
+    """mAP is computed over every box above 0.001, not only the proposals: a threshold nothing clears gives
+    AP from those boxes and an empty operating point, not "no detection metrics"."""
+    from binpick.experiments.eval_run import evaluate
+
+    root, _ = tiny
+    m = evaluate("yolov8-n", root, "train", tmp_path / "ev", {"conf": 0.9999})
+    assert m["detections_at_threshold"] == 0 and m["detections"] > 0
+    assert isinstance(m["map50"], float) and m["at_threshold"]["boxes"] == 0
+
+
 def test_no_test_scene_of_one_dataset_is_a_training_scene_of_another():
     """Seed streams name their split: the same --seed with other sizes and ratios shares test scenes with
     other test splits at most, never with a training split."""

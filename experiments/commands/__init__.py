@@ -14,6 +14,7 @@ from binpick.experiments.commands import (
     report,
     rounds,
     scene,
+    seeds,
     stats,
     suite,
     sweep,
@@ -22,4 +23,4 @@ from binpick.experiments.commands import (
 )
 
 COMMANDS = (trials, datagen, evaluate, stats, measure, train, report, render, calibrate, gallery, bench,
-            proposers, scene, sweep, suite, leaderboard, rounds)
+            proposers, scene, sweep, suite, leaderboard, rounds, seeds)

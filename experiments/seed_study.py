@@ -1,0 +1,304 @@
+"""`binpick seeds`: detectors trained with several training seeds, every seed's best weights evaluated on the
+same held-out test sets, and each metric reported as the mean over seeds with its 95% interval.
+
+A study folder holds config.json (the spec: experiments/seed_study_spec.py), one training run per variant and
+seed (train/VARIANT/seedK/: last.pt, best.pt, log.csv, training.png; `binpick train` resumes it) and one
+evaluation per run and test set (eval/VARIANT/seedK/TEST/metrics.json, as `binpick eval` writes it).  A run
+is one job: its training (resumed where it stopped), then its evaluations not yet written; `--resume`
+continues a killed study job by job.  At the end: seeds.json, seeds.md and seeds.png.
+
+Intervals: over seeds, mean +- t(0.975, n - 1) s / sqrt(n) (the seeds are a sample of training runs; with
+three seeds t is 4.30, so the intervals are wide by design).  A comparison of two variants is the difference
+of their means with Welch's interval; "inconclusive" where it holds 0.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from binpick.experiments import results
+from binpick.experiments.limits import MAX_WORKERS
+from binpick.experiments.report import markdown_table
+from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_study_spec
+from binpick.sim import files
+
+METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small"}
+FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights are best.pt
+
+
+def run_study(spec: SeedStudySpec, out: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
+    """Train and evaluate every variant and seed not done yet (`workers` runs side by side, one thread each),
+    then write the tables; returns the summary."""
+    from binpick.detector import dataset
+
+    results.check_count(workers, "--workers", 1, MAX_WORKERS)
+    for root in (*spec.data, *spec.tests):
+        dataset.read_splits(Path(root))
+    jobs = [(spec.to_dict(), str(out), v.name, seed) for v in spec.variants for seed in spec.seeds]
+    with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "seed study",
+                                                lambda: (out / "train").exists()):
+        todo = [j for j in jobs if not _job_done(spec, out, _variant(spec, j[2]), j[3])]
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=f"seed study {len(jobs)} runs",
+                       unit="run")
+        try:
+            if workers == 1:
+                finished = map(_job, todo)
+            else:
+                from binpick.experiments.workers import one_thread_per_worker, run_parallel
+
+                finished = run_parallel(_job, todo, workers, one_thread_per_worker, (), "training run")
+            for name, seed in finished:
+                if bar:
+                    bar.set_postfix_str(f"{name} seed {seed}")
+                    bar.update(1)
+        finally:
+            if bar:
+                bar.close()
+        return write_tables(spec, out)
+
+
+def _variant(spec: SeedStudySpec, name: str) -> Variant:
+    return next(v for v in spec.variants if v.name == name)
+
+
+def _job_done(spec: SeedStudySpec, out: Path, variant: Variant, seed: int) -> bool:
+    return all((spec.eval_dir(out, variant, seed, t) / "metrics.json").is_file() for t in spec.tests)
+
+
+def _job(job: tuple[dict, str, str, int]) -> tuple[str, int]:
+    """One variant and seed: its training (resumed), then its evaluations on the test sets not yet written."""
+    import torch
+
+    from binpick.detector.yolo.train import train
+    from binpick.experiments.eval_run import evaluate
+
+    torch.set_num_threads(1)
+    spec_dict, out_text, name, seed = job
+    spec, out = SeedStudySpec.from_dict(spec_dict), Path(out_text)
+    variant = _variant(spec, name)
+    report = train(spec.train_config(variant, seed, out), resume=True, progress=False)
+    for test in spec.tests:
+        where = spec.eval_dir(out, variant, seed, test)
+        if not (where / "metrics.json").is_file():
+            evaluate(variant.model, Path(test), "test", where, {"weights": report["weights"]})
+    return name, seed
+
+
+def training_summary(log_csv: Path, epochs: int) -> dict:
+    """From a training run's log.csv: epochs run, the best epoch (the first with the highest fitness, as
+    best.pt keeps it) and its validation metrics, and whether the run stopped early."""
+    import csv
+
+    rows = list(csv.DictReader(log_csv.read_text(encoding="utf-8").splitlines()))
+    fitness = [sum(w * float(r[k]) for k, w in FITNESS.items()) for r in rows]
+    best = int(np.argmax(fitness))
+    return {"epochs_run": len(rows), "best_epoch": best + 1, "val_fitness": fitness[best],
+            "val": {k: float(rows[best][k]) for k in METRICS}, "stopped_early": len(rows) < epochs}
+
+
+def mean_interval(values: list[float | None]) -> dict | None:
+    """Mean of per-seed values and its 95% t interval (None for one value); None values (a metric a test set
+    cannot give, such as AP_small without small parts) are left out, and with them all, the result is None."""
+    x = np.asarray([v for v in values if v is not None], float)
+    if not len(x):
+        return None
+    n, mean = len(x), float(x.mean())
+    if n < 2:
+        return {"n": n, "mean": mean, "sd": None, "ci95": None}
+    sd = float(x.std(ddof=1))
+    half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    return {"n": n, "mean": mean, "sd": sd, "ci95": [mean - half, mean + half]}
+
+
+def welch_difference(a: list[float | None], b: list[float | None]) -> dict | None:
+    """mean(a) - mean(b) with Welch's 95% interval and two-sided p-value; verdict "A better", "B better" or
+    "inconclusive" (the interval holds 0, or a side has fewer than two seeds).  None values are left out;
+    None where a side has none."""
+    xa, xb = (np.asarray([v for v in x if v is not None], float) for x in (a, b))
+    if not len(xa) or not len(xb):
+        return None
+    diff = float(xa.mean() - xb.mean())
+    if len(xa) < 2 or len(xb) < 2:
+        return {"diff": diff, "ci95": None, "p": None, "verdict": "inconclusive"}
+    va, vb = xa.var(ddof=1) / len(xa), xb.var(ddof=1) / len(xb)
+    se = math.sqrt(va + vb)
+    if se == 0:
+        ci, p = [diff, diff], (1.0 if diff == 0 else 0.0)
+    else:
+        df = (va + vb) ** 2 / (va ** 2 / (len(xa) - 1) + vb ** 2 / (len(xb) - 1))
+        half = float(stats.t.ppf(0.975, df)) * se
+        ci, p = [diff - half, diff + half], float(2 * stats.t.sf(abs(diff) / se, df))
+    verdict = "A better" if ci[0] > 0 else "B better" if ci[1] < 0 else "inconclusive"
+    return {"diff": diff, "ci95": ci, "p": p, "verdict": verdict}
+
+
+def study_results(spec: SeedStudySpec, out: Path) -> dict:
+    """Per variant: each finished seed's training summary and test metrics; per variant and test set: each
+    metric's mean over seeds with its interval; per comparison and test set: Welch's difference.  Seeds not
+    finished are left out (the tables say how many seeds each figure has)."""
+    epochs = spec.train_config(spec.variants[0], spec.seeds[0], out).epochs
+    variants = {}
+    for v in spec.variants:
+        seeds = {}
+        for seed in spec.seeds:
+            log = spec.run_dir(out, v, seed) / "log.csv"
+            metric_files = {Path(t).name: spec.eval_dir(out, v, seed, t) / "metrics.json" for t in spec.tests}
+            if not log.is_file() or not all(p.is_file() for p in metric_files.values()):
+                continue
+            tests = {}
+            for name, path in metric_files.items():
+                m = files.read_json(path, "an evaluation's metrics")
+                tests[name] = {k: m[k] for k in METRICS}
+            seeds[seed] = {"training": training_summary(log, epochs), "tests": tests}
+        best_seed = max(seeds, key=lambda s: seeds[s]["training"]["val_fitness"]) if seeds else None
+        summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()]) for k in METRICS}
+                   for t in (Path(t).name for t in spec.tests)} if seeds else {}
+        variants[v.name] = {"seeds": seeds, "best_seed": best_seed, "summary": summary}
+    comparisons = []
+    for a, b in spec.compare:
+        sa, sb = variants[a]["seeds"], variants[b]["seeds"]
+        if not sa or not sb:
+            continue
+        for t in (Path(t).name for t in spec.tests):
+            comparisons.append({"a": a, "b": b, "test": t, "seeds": [len(sa), len(sb)], **{
+                k: welch_difference([s["tests"][t][k] for s in sa.values()], [s["tests"][t][k] for s in sb.values()])
+                for k in METRICS}})
+    return {"spec": spec.to_dict(), "epochs": epochs, "variants": variants, "comparisons": comparisons}
+
+
+def _number(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
+
+
+def _mean_text(s: dict | None) -> str:
+    if s is None:
+        return "-"
+    if s["ci95"] is None:
+        return f"{s['mean']:.3f} (1 seed)"
+    return f"{s['mean']:.3f} ({s['ci95'][0]:.3f}-{s['ci95'][1]:.3f})"
+
+
+def _diff_text(d: dict | None) -> str:
+    if d is None:
+        return "-"
+    if d["ci95"] is None:
+        return f"{d['diff']:+.3f}"
+    return f"{d['diff']:+.3f} ({d['ci95'][0]:+.3f} to {d['ci95'][1]:+.3f}), {d['verdict']}"
+
+
+def metric_table(summary: dict, metric: str) -> str:
+    """Variant x test set: the metric's mean over seeds (95% interval), with the seeds it has."""
+    tests = [Path(t).name for t in summary["spec"]["tests"]]
+    rows = []
+    for name, v in summary["variants"].items():
+        if v["summary"]:
+            rows.append([name, str(len(v["seeds"])), *(_mean_text(v["summary"][t][metric]) for t in tests)])
+    return markdown_table(["variant", "seeds", *tests], rows)
+
+
+def seeds_table(summary: dict) -> str:
+    """Every finished run: best epoch on validation (of the epochs run), validation fitness, the test sets'
+    AP_small; the variant's best seed (highest validation fitness, the one to ship) marked."""
+    tests = [Path(t).name for t in summary["spec"]["tests"]]
+    rows = []
+    for name, v in summary["variants"].items():
+        for seed, s in v["seeds"].items():
+            t = s["training"]
+            rows.append([name, f"{seed}{' (best)' if seed == v['best_seed'] else ''}",
+                         f"{t['best_epoch']} of {t['epochs_run']}{' (stopped early)' if t['stopped_early'] else ''}",
+                         f"{t['val_fitness']:.3f}", *(_number(s["tests"][x]["ap_small"]) for x in tests)])
+    return markdown_table(["variant", "seed", "best epoch", "val fitness", *(f"{x} AP_small" for x in tests)], rows)
+
+
+def comparison_table(summary: dict) -> str:
+    """Each compared pair on each test set: the difference of means per metric, Welch's 95% interval, verdict."""
+    rows = [[c["a"], c["b"], c["test"], f"{c['seeds'][0]} / {c['seeds'][1]}", *(_diff_text(c[k]) for k in METRICS)]
+            for c in summary["comparisons"]]
+    return markdown_table(["A", "B", "test set", "seeds", *(f"{label} A - B (95% CI)" for label in METRICS.values())],
+                          rows)
+
+
+def _markdown(summary: dict) -> str:
+    spec = summary["spec"]
+    parts = [f"# Seed study: {len(spec['variants'])} detectors x seeds {', '.join(map(str, spec['seeds']))}",
+             "", f"Trained on {', '.join(spec['data'])} ({summary['epochs']} epochs, recipe {spec['recipe']}); "
+             "each seed's best epoch on validation is its weights, evaluated on the test split of each test set. "
+             "Mean over seeds (95% t interval).", ""]
+    for metric, label in METRICS.items():
+        parts += [f"## {label}", "", metric_table(summary, metric), ""]
+    parts += ["## Runs", "", seeds_table(summary), ""]
+    if summary["comparisons"]:
+        parts += ["## Comparisons (difference of means, Welch's 95% interval)", "", comparison_table(summary), ""]
+    return "\n".join(parts)
+
+
+def write_tables(spec: SeedStudySpec, out: Path) -> dict:
+    """seeds.json, seeds.md and seeds.png of a study folder (as run or as shipped); returns the summary."""
+    summary = study_results(spec, out)
+    files.write_json_atomic(out / "seeds.json", summary)
+    files.write_text_atomic(out / "seeds.md", _markdown(summary))
+    if any(v["seeds"] for v in summary["variants"].values()):
+        _plot(summary, out / "seeds.png")
+    return summary
+
+
+def _plot(summary: dict, path: Path) -> None:
+    """AP_small per test set: every seed a dot, the mean with its 95% interval a bar, one colour per variant."""
+    from binpick.detector.plots import plt
+
+    tests = [Path(t).name for t in summary["spec"]["tests"]]
+    names = [n for n, v in summary["variants"].items() if v["seeds"]]
+    fig, axes = plt.subplots(1, len(tests), figsize=(3.2 * len(tests) + 1, 4.4), squeeze=False)
+    for ax, test in zip(axes[0], tests, strict=True):
+        for k, name in enumerate(names):
+            v = summary["variants"][name]
+            values = [s["tests"][test]["ap_small"] for s in v["seeds"].values()]
+            s = v["summary"][test]["ap_small"]
+            if s is None:
+                continue
+            colour = f"C{k}"
+            values = [x for x in values if x is not None]
+            ax.plot([k] * len(values), values, "o", color=colour, alpha=0.5, ms=4)
+            err = None if s["ci95"] is None else [[s["mean"] - s["ci95"][0]], [s["ci95"][1] - s["mean"]]]
+            ax.errorbar([k + 0.15], [s["mean"]], yerr=err, fmt="s", color=colour, capsize=4)
+        ax.set_xticks(range(len(names)), names, rotation=35, ha="right", fontsize=7)
+        ax.set_title(test, fontsize=9)
+        ax.set_ylabel("AP_small (seeds; mean, 95% CI)")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def ship_study(out: Path, dest: Path) -> Path:
+    """Copy a study's record to dest/<its name>: config.json, seeds.json/md/png, each run's train_config.json,
+    log.csv and training.png, and each evaluation's metrics.json (no weights: the best seeds ship in
+    detector/weights/)."""
+    import shutil
+
+    spec = read_study_spec(out)
+    target = dest / out.name
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("config.json", "seeds.json", "seeds.md", "seeds.png"):
+        if (out / name).is_file():
+            shutil.copyfile(out / name, target / name)
+    for v in spec.variants:
+        for seed in spec.seeds:
+            pairs = [(spec.run_dir(out, v, seed) / n, spec.run_dir(target, v, seed) / n)
+                     for n in ("train_config.json", "log.csv", "training.png")]
+            pairs += [(spec.eval_dir(out, v, seed, t) / "metrics.json", spec.eval_dir(target, v, seed, t) /
+                       "metrics.json") for t in spec.tests]
+            for src, dst in pairs:
+                if src.is_file():
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(src, dst)
+    return target

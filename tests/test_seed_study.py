@@ -1,0 +1,96 @@
+"""`binpick seeds`: every variant trained with every seed and evaluated, intervals over seeds, comparisons,
+resume, and one-line errors for bad specs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from binpick.experiments.cli import main
+from binpick.experiments.seed_study import mean_interval, run_study, welch_difference
+from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_spec
+
+SPEC = """
+data = ["{data}"]
+tests = ["{test}"]
+seeds = [0, 1]
+compare = [["yolov8-p2-n", "yolov8-n"]]
+[recipe]
+epochs = 1
+iters = 2
+batch = 2
+imgsz = 64
+val_frames = 1
+[[variant]]
+name = "yolov8-n"
+[[variant]]
+name = "yolov8-p2-n"
+"""
+
+
+def test_mean_interval_and_welch_match_the_textbook():
+    s = mean_interval([1.0, 2.0, 3.0])
+    half = stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3)  # sd 1
+    assert s["mean"] == 2.0 and s["sd"] == 1.0 and np.allclose(s["ci95"], [2 - half, 2 + half])
+    assert mean_interval([0.5])["ci95"] is None
+    a, b = [0.90, 0.92, 0.91], [0.80, 0.86, 0.83]
+    d = welch_difference(a, b)
+    assert np.isclose(d["p"], stats.ttest_ind(a, b, equal_var=False).pvalue)
+    assert d["ci95"][0] > 0 and d["verdict"] == "A better"
+    assert welch_difference(b, a)["verdict"] == "B better"
+    assert welch_difference([0.9, 0.8, 0.85], [0.86, 0.84, 0.85])["verdict"] == "inconclusive"
+    assert welch_difference([0.9], [0.8, 0.7])["verdict"] == "inconclusive"  # one seed: no interval
+
+
+def test_bad_specs_are_one_line_errors(tmp_path):
+    ok = {"data": ("d",), "tests": ("t",), "seeds": (0, 1), "variants": (Variant("yolov8-n", "yolov8-n"),)}
+    for change, message in [({"seeds": (0, 0)}, "different integers"),
+                            ({"seeds": ()}, "seeds: give at least one"),
+                            ({"recipe": {"lr": 1}}, "unknown option 'lr'; valid: epochs"),
+                            ({"compare": (("yolov8-n", "soe"),)}, "must name two of the variants"),
+                            ({"variants": (Variant("x", "yolov8-n", {"fusion": False}),)}, "variant 'x'"),
+                            ({"tests": ("a/t", "b/t")}, "test set folder 't' given twice")]:
+        with pytest.raises(ValueError, match=message):
+            SeedStudySpec(**{**ok, **change})
+    path = tmp_path / "s.toml"
+    path.write_text('data = ["d"]\ntests = ["t"]\n[[variant]]\nname = "yolov8-n"\nsoe = 3\n')
+    with pytest.raises(ValueError, match="variant 1: give name"):
+        read_spec(path)
+    assert main(["seeds", str(path), "--out", str(tmp_path / "out")]) == 2
+
+
+def test_study_trains_every_seed_evaluates_and_resumes(tmp_path):
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig
+
+    small = SceneConfig(parts=3, width=128, height=96)
+    generate(DatagenSpec(scene="bin-v0", scene_config=small, frames=8, seed=1), tmp_path / "data", progress=False)
+    generate(DatagenSpec(scene="bin-v0", scene_config=small, frames=2, seed=1, split_ratios=(0, 0, 1)),
+             tmp_path / "test", progress=False)
+    path = tmp_path / "study.toml"
+    path.write_text(SPEC.format(data=tmp_path / "data", test=tmp_path / "test"))
+    spec, out = read_spec(path), tmp_path / "study"
+    summary = run_study(spec, out, progress=False)
+    for name in ("yolov8-n", "yolov8-p2-n"):
+        v = summary["variants"][name]
+        assert sorted(v["seeds"]) == [0, 1]
+        assert v["best_seed"] == max(v["seeds"], key=lambda s: v["seeds"][s]["training"]["val_fitness"])
+        for metric in ("map50", "map50_95", "ap_small"):  # a 1-epoch network may give no AP at all (None)
+            values = [x for x in (v["seeds"][s]["tests"]["test"][metric] for s in (0, 1)) if x is not None]
+            got = v["summary"]["test"][metric]
+            assert (got is None) if not values else np.isclose(got["mean"], np.mean(values))
+        recorded = json.loads((out / "eval" / name / "seed1" / "test" / "metrics.json").read_text())
+        assert recorded["proposer_recipe"].startswith("1 epochs")  # the eval ran the study's own weights
+    assert [c["test"] for c in summary["comparisons"]] == ["test"]
+    text = (out / "seeds.md").read_text()
+    assert "## AP_small" in text and "yolov8-p2-n" in text and "(best)" in text
+    assert (out / "seeds.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="--resume"):
+        run_study(spec, out, progress=False)
+    first = json.loads((out / "seeds.json").read_text())
+    (out / "eval" / "yolov8-n" / "seed0" / "test" / "metrics.json").unlink()  # a study killed before this eval
+    run_study(spec, out, resume=True, progress=False)
+    assert json.loads((out / "seeds.json").read_text()) == first  # the same weights, the same figures
