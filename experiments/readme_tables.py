@@ -17,6 +17,10 @@ rows under docs/results/ and compares.  Tables:
   proposer's own threshold (precision / recall).
 - threshold: eval folders: the counts at the proposer's own threshold (S1 Table II, S2 Table I, S3 Table 3).
 - sweep: one sweep folder: per scene, first-attempt success (95% CI) of every proposer under every condition.
+- seeds: one seed study folder (`binpick seeds`): AP_small per detector and test set, mean over training seeds
+  with its 95% t interval, and the study's comparisons (Welch).
+- fidelity: one folder holding claims.toml: one row per seed-paper claim, the paper's figure beside binpick's
+  with its interval and a verdict (experiments.fidelity).
 - tiers: trial runs and clutter-removal rounds runs: per proposer and scene (tier), first-attempt success from
   the trial run; GSR, DR and picks per hour from the rounds run of the same proposer and scene where one is
   given, else picks per hour of the trial run's attempts.
@@ -37,7 +41,8 @@ from binpick.experiments.results import run_rows
 from binpick.sim.errors import ConfigError
 from binpick.sim.files import read_json
 
-TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold", "sweep", "tiers")
+TABLES = ("scenes", "runs", "proposers", "pairs", "light", "bits", "detection", "threshold", "sweep", "tiers", "seeds",
+          "fidelity")
 
 
 def _rate(k: int, n: int) -> str:
@@ -220,6 +225,16 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
         return sweep_table(dirs)
     if table == "tiers":
         return tiers(dirs)
+    if table in ("seeds", "fidelity"):
+        if len(dirs) != 1:
+            raise ConfigError(f"--table {table} reads one folder, got {len(dirs)}")
+        if table == "fidelity":
+            from binpick.experiments.fidelity import fidelity_table
+
+            return fidelity_table(dirs[0])
+        from binpick.experiments.seed_study import seeds_readme_table
+
+        return seeds_readme_table(dirs[0])
     if table in ("detection", "threshold"):
         evals = [read_json(d / "metrics.json", "an eval's metrics") for d in dirs if (d / "metrics.json").is_file()]
         if not evals:

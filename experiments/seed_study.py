@@ -26,7 +26,8 @@ from binpick.experiments.report import markdown_table
 from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_study_spec
 from binpick.sim import files
 
-METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small"}
+METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small", "center_error_px": "centre error, px"}
+LOWER_IS_BETTER = {"center_error_px"}  # of the proposals matched to a part (IoU >= 0.5), mean over the test set
 FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights are best.pt
 
 
@@ -101,7 +102,7 @@ def training_summary(log_csv: Path, epochs: int) -> dict:
     fitness = [sum(w * float(r[k]) for k, w in FITNESS.items()) for r in rows]
     best = int(np.argmax(fitness))
     return {"epochs_run": len(rows), "best_epoch": best + 1, "val_fitness": fitness[best],
-            "val": {k: float(rows[best][k]) for k in METRICS}, "stopped_early": len(rows) < epochs}
+            "val": {k: float(rows[best][k]) for k in METRICS if k in rows[best]}, "stopped_early": len(rows) < epochs}
 
 
 def mean_interval(values: list[float | None]) -> dict | None:
@@ -118,10 +119,10 @@ def mean_interval(values: list[float | None]) -> dict | None:
     return {"n": n, "mean": mean, "sd": sd, "ci95": [mean - half, mean + half]}
 
 
-def welch_difference(a: list[float | None], b: list[float | None]) -> dict | None:
+def welch_difference(a: list[float | None], b: list[float | None], lower_is_better: bool = False) -> dict | None:
     """mean(a) - mean(b) with Welch's 95% interval and two-sided p-value; verdict "A better", "B better" or
-    "inconclusive" (the interval holds 0, or a side has fewer than two seeds).  None values are left out;
-    None where a side has none."""
+    "inconclusive" (the interval holds 0, or a side has fewer than two seeds); better is higher, or lower with
+    lower_is_better.  None values are left out; None where a side has none."""
     xa, xb = (np.asarray([v for v in x if v is not None], float) for x in (a, b))
     if not len(xa) or not len(xb):
         return None
@@ -136,7 +137,9 @@ def welch_difference(a: list[float | None], b: list[float | None]) -> dict | Non
         df = (va + vb) ** 2 / (va ** 2 / (len(xa) - 1) + vb ** 2 / (len(xb) - 1))
         half = float(stats.t.ppf(0.975, df)) * se
         ci, p = [diff - half, diff + half], float(2 * stats.t.sf(abs(diff) / se, df))
-    verdict = "A better" if ci[0] > 0 else "B better" if ci[1] < 0 else "inconclusive"
+    higher = "A" if ci[0] > 0 else "B" if ci[1] < 0 else None
+    better = higher if not lower_is_better or higher is None else {"A": "B", "B": "A"}[higher]
+    verdict = f"{better} better" if better else "inconclusive"
     return {"diff": diff, "ci95": ci, "p": p, "verdict": verdict}
 
 
@@ -169,8 +172,8 @@ def study_results(spec: SeedStudySpec, out: Path) -> dict:
             continue
         for t in (Path(t).name for t in spec.tests):
             comparisons.append({"a": a, "b": b, "test": t, "seeds": [len(sa), len(sb)], **{
-                k: welch_difference([s["tests"][t][k] for s in sa.values()], [s["tests"][t][k] for s in sb.values()])
-                for k in METRICS}})
+                k: welch_difference([s["tests"][t][k] for s in sa.values()], [s["tests"][t][k] for s in sb.values()],
+                                    k in LOWER_IS_BETTER) for k in METRICS}})
     return {"spec": spec.to_dict(), "epochs": epochs, "variants": variants, "comparisons": comparisons}
 
 
@@ -238,6 +241,15 @@ def _markdown(summary: dict) -> str:
     if summary["comparisons"]:
         parts += ["## Comparisons (difference of means, Welch's 95% interval)", "", comparison_table(summary), ""]
     return "\n".join(parts)
+
+
+def seeds_readme_table(out: Path) -> str:
+    """The README's view of a study folder (as run or as shipped): AP_small and the comparisons."""
+    summary = study_results(read_study_spec(out), out)
+    text = f"**AP_small, mean over training seeds (95% t interval)**\n\n{metric_table(summary, 'ap_small')}"
+    if summary["comparisons"]:
+        text += f"\n**Comparisons, difference of means (Welch's 95% interval)**\n\n{comparison_table(summary)}"
+    return text
 
 
 def write_tables(spec: SeedStudySpec, out: Path) -> dict:

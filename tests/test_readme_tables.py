@@ -15,7 +15,8 @@ ROOT = Path(__file__).parents[1]
 # the command, then its printed table; or a bold title, then a table, for each of its scenes (--table sweep)
 MARKER = re.compile(r"<!-- (binpick (?:report|leaderboard) [^>]*?) -->\n"
                     r"((?:\*\*.*\n\n)?(?:\|.*\n)+(?:\n\*\*.*\n\n(?:\|.*\n)+)*)")
-SHIPPED = ("attempts.jsonl.gz", "metrics.json", "rounds.jsonl.gz", "suite.json", "sweep.json")  # a shipped folder's
+SHIPPED = ("attempts.jsonl.gz", "metrics.json", "rounds.jsonl.gz", "suite.json", "sweep.json", "claims.toml",
+           "seeds.json")  # what a shipped folder holds
 
 
 def _tables() -> list[tuple[str, str]]:

@@ -41,6 +41,7 @@ def test_mean_interval_and_welch_match_the_textbook():
     assert np.isclose(d["p"], stats.ttest_ind(a, b, equal_var=False).pvalue)
     assert d["ci95"][0] > 0 and d["verdict"] == "A better"
     assert welch_difference(b, a)["verdict"] == "B better"
+    assert welch_difference(a, b, lower_is_better=True)["verdict"] == "B better"  # an error: lower is better
     assert welch_difference([0.9, 0.8, 0.85], [0.86, 0.84, 0.85])["verdict"] == "inconclusive"
     assert welch_difference([0.9], [0.8, 0.7])["verdict"] == "inconclusive"  # one seed: no interval
 
@@ -78,7 +79,7 @@ def test_study_trains_every_seed_evaluates_and_resumes(tmp_path):
         v = summary["variants"][name]
         assert sorted(v["seeds"]) == [0, 1]
         assert v["best_seed"] == max(v["seeds"], key=lambda s: v["seeds"][s]["training"]["val_fitness"])
-        for metric in ("map50", "map50_95", "ap_small"):  # a 1-epoch network may give no AP at all (None)
+        for metric in ("map50", "map50_95", "ap_small", "center_error_px"):  # a 1-epoch network may give no AP at all (None)
             values = [x for x in (v["seeds"][s]["tests"]["test"][metric] for s in (0, 1)) if x is not None]
             got = v["summary"]["test"][metric]
             assert (got is None) if not values else np.isclose(got["mean"], np.mean(values))
