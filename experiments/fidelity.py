@@ -77,7 +77,8 @@ def read_claims(folder: Path) -> list[dict]:
             raise ConfigError(f"{path} claim {k}: better must be higher or lower and bound below or above")
         if _kind(c["source"]) is None or set(c["source"]) - set(SOURCE_KEYS):
             raise ConfigError(f"{path} claim {k}: source needs study (with variant, or a and b), run, run_a and "
-                              f"run_b, eval or evals, and options among {', '.join(SOURCE_KEYS)}; got {sorted(c['source'])}")
+                              f"run_b, eval or evals, and options among {', '.join(SOURCE_KEYS)}; "
+                              f"got {sorted(c['source'])}")
     return claims
 
 
@@ -190,7 +191,8 @@ def _jitter_difference(rows_a: list[dict], rows_b: list[dict]) -> dict:
         return {"value": None, "ci95": None, "n": len(pairs), "difference": True}
 
     def diff(idx) -> float:
-        return float(np.median([x for k in idx for x in pairs[k][0]]) - np.median([x for k in idx for x in pairs[k][1]]))
+        a, b = ([x for k in idx for x in pairs[k][side]] for side in (0, 1))
+        return float(np.median(a) - np.median(b))
 
     rng = np.random.default_rng([0, 0x717])
     draws = [diff(rng.integers(0, len(pairs), len(pairs))) for _ in range(BOOTSTRAP_DRAWS)]

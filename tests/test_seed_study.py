@@ -79,7 +79,7 @@ def test_study_trains_every_seed_evaluates_and_resumes(tmp_path):
         v = summary["variants"][name]
         assert sorted(v["seeds"]) == [0, 1]
         assert v["best_seed"] == max(v["seeds"], key=lambda s: v["seeds"][s]["training"]["val_fitness"])
-        for metric in ("map50", "map50_95", "ap_small", "center_error_px"):  # a 1-epoch network may give no AP at all (None)
+        for metric in ("map50", "map50_95", "ap_small", "center_error_px"):  # a 1-epoch network may give None
             values = [x for x in (v["seeds"][s]["tests"]["test"][metric] for s in (0, 1)) if x is not None]
             got = v["summary"]["test"][metric]
             assert (got is None) if not values else np.isclose(got["mean"], np.mean(values))
