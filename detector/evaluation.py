@@ -145,14 +145,17 @@ def bootstrap_intervals(gt: dict, detections: list[dict], draws: int = BOOTSTRAP
 @dataclass
 class Matching:
     """found: ids of the matched truths.  exact: per image, every truth found and no false box.
-    false_boxes: per image, detections neither matched nor on an ignore region.  ious, area_ratios: of
-    each match (the detection's box area over its truth's)."""
+    false_boxes: per image, detections neither matched nor on an ignore region.  truths: per image, its
+    truths (ignore regions aside).  ious, area_ratios: of each match (the detection's box area over its
+    truth's); match_image: the image index of each match."""
 
     found: set[int] = field(default_factory=set)
     exact: list[bool] = field(default_factory=list)
     false_boxes: list[int] = field(default_factory=list)
+    truths: list[int] = field(default_factory=list)
     ious: list[float] = field(default_factory=list)
     area_ratios: list[float] = field(default_factory=list)
+    match_image: list[int] = field(default_factory=list)
 
 
 def _match(gt: dict, detections: list[dict], iou: float) -> Matching:
@@ -165,7 +168,7 @@ def _match(gt: dict, detections: list[dict], iou: float) -> Matching:
     for d in detections:
         det_by.setdefault(d["image_id"], []).append(d)
     out = Matching()
-    for im in gt["images"]:
+    for image_index, im in enumerate(gt["images"]):
         here = gt_by.get(im["id"], [])
         truths, ignores = [a for a in here if not a.get("iscrowd")], [a for a in here if a.get("iscrowd")]
         dets = sorted(det_by.get(im["id"], []), key=lambda d: -d["score"])[:MAX_DETECTIONS]
@@ -186,10 +189,43 @@ def _match(gt: dict, detections: list[dict], iou: float) -> Matching:
                 out.ious.append(best_iou)
                 truth_area = truths[best]["bbox"][2] * truths[best]["bbox"][3]
                 out.area_ratios.append(d["bbox"][2] * d["bbox"][3] / max(truth_area, 1e-9))
+                out.match_image.append(image_index)
             elif not any(_covered(box, _xyxy(a["bbox"])) >= iou for a in ignores):
                 fp_here += 1
         out.false_boxes.append(fp_here)
+        out.truths.append(len(truths))
         out.exact.append(all(used) and fp_here == 0)
+    return out
+
+
+def bootstrap_operating_point(gt: dict, detections: list[dict], iou: float = 0.5, draws: int = 1000,
+                              seed: int = 0) -> dict:
+    """95% percentile-bootstrap intervals over frames of the counts at the detector's own threshold
+    (operating_point's precision, recall, f1, mean_iou, area_ratio, frames_exact): the frames drawn again
+    with replacement (seeded), each frame's matches as matched once.  Returns metric -> [low, high]; {} with
+    fewer than 2 frames."""
+    n = len(gt["images"])
+    if n < 2 or draws <= 0:
+        return {}
+    m = _match(gt, detections, iou)
+    where = np.asarray(m.match_image, dtype=int)
+    tp = np.bincount(where, minlength=n).astype(float)
+    iou_sum = np.bincount(where, weights=np.asarray(m.ious, float), minlength=n)
+    ratio_sum = np.bincount(where, weights=np.asarray(m.area_ratios, float), minlength=n)
+    fp, truths, exact = (np.asarray(x, float) for x in (m.false_boxes, m.truths, m.exact))
+    rng = np.random.default_rng([seed, 0x0B0])
+    picks = rng.integers(0, n, (draws, n))
+    TP, FP, T = tp[picks].sum(1), fp[picks].sum(1), truths[picks].sum(1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        P, R = np.where(TP + FP > 0, TP / (TP + FP), 0.0), TP / T
+        values = {"precision": P, "recall": R, "f1": np.where(P + R > 0, 2 * P * R / (P + R), 0.0),
+                  "mean_iou": iou_sum[picks].sum(1) / TP, "area_ratio": ratio_sum[picks].sum(1) / TP,
+                  "frames_exact": exact[picks].mean(1)}
+    out = {}
+    for key, v in values.items():
+        v = v[np.isfinite(v)]
+        if v.size:
+            out[key] = [float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5))]
     return out
 
 

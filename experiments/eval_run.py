@@ -83,6 +83,7 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         metrics = evaluation.coco_metrics(gt, boxes)
         metrics["ci95"] = evaluation.bootstrap_intervals(gt, boxes)
         metrics["at_threshold"] = evaluation.operating_point(gt, c.at_threshold)
+        metrics["at_threshold_ci95"] = evaluation.bootstrap_operating_point(gt, c.at_threshold)
     else:  # a proposer without boxes (S4's rectangles): no detection metrics, not zeros
         metrics = {k: None for k in ("map50", "map50_95", "ap_small", "ap_rho_small", "recall_small", "recall50",
                                      "at_threshold")}

@@ -152,7 +152,8 @@ def measure(source: dict) -> dict:
     if kind == "eval":
         m = files.read_json(_folder(source["eval"]) / "metrics.json", "an eval's metrics")
         value = _path_value(m, metric)
-        ci = (m.get("ci95") or {}).get(metric)
+        head, _, tail = metric.rpartition(".")  # at_threshold.f1: its interval is at_threshold_ci95's f1
+        ci = (m.get(f"{head}_ci95" if head else "ci95") or {}).get(tail)
         if source.get("per_frame") and value is not None:
             ci = list(wilson_interval(round(value * m["frames"]), m["frames"]))
         return {"value": value, "ci95": ci, "n": m.get("frames"), "unit_n": "frames"}

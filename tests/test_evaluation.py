@@ -148,3 +148,20 @@ def test_bootstrap_intervals_over_frames():
     assert ci["map50"][0] < point < ci["map50"][1] and ci["map50"][1] - ci["map50"][0] > 0.1
     assert bootstrap_intervals(gt, dets, draws=60, seed=3) == ci
     assert bootstrap_intervals(*_frames(1, 1)) == {}
+
+
+def test_bootstrap_of_the_operating_point_over_frames():
+    from binpick.detector.evaluation import bootstrap_operating_point, operating_point
+
+    gt, dets = _frames(10, 10)  # all found, no false box: every draw the same
+    ci = bootstrap_operating_point(gt, dets, draws=50)
+    assert ci == {k: [1.0, 1.0] for k in ("precision", "recall", "f1", "mean_iou", "area_ratio", "frames_exact")}
+    gt, dets = _frames(40, 20)  # half the frames: a false box and a miss
+    point = operating_point(gt, dets)
+    ci = bootstrap_operating_point(gt, dets, draws=400, seed=1)
+    for key in ("precision", "recall", "f1", "frames_exact"):
+        assert ci[key][0] < point[key] < ci[key][1], key
+    assert 0.30 < ci["frames_exact"][0] and ci["frames_exact"][1] < 0.70  # about 0.5 +- 2 sqrt(0.25 / 40)
+    assert ci["area_ratio"] == [1.0, 1.0]  # every match is exact
+    assert bootstrap_operating_point(gt, dets, draws=400, seed=1) == ci
+    assert bootstrap_operating_point(*_frames(1, 1)) == {}
