@@ -89,7 +89,7 @@ def _job(job: tuple[dict, str, str, int]) -> tuple[str, int]:
     for test in spec.tests:
         where = spec.eval_dir(out, variant, seed, test)
         if not (where / "metrics.json").is_file():
-            evaluate(variant.model, Path(test), "test", where, {"weights": report["weights"]})
+            evaluate(variant.proposer_name, Path(test), "test", where, {"weights": report["weights"]})
     return name, seed
 
 

@@ -19,6 +19,10 @@ A spec file (TOML; `binpick seeds NAME` takes a shipped one from experiments/see
     name = "soe-yolov8-n w/o fusion"
     model = "soe-yolov8-n"
     soe = { fusion = false }
+    [[variant]]
+    name = "csam-yolo"
+    model = "csam-yolov8-n"
+    proposer = "csam-yolo"                              # the proposer that evaluates it, where not the model
 """
 
 from __future__ import annotations
@@ -46,11 +50,17 @@ def slug(text: str) -> str:
 
 @dataclass(frozen=True)
 class Variant:
-    """A detector of the study: its name in the tables, the `--model` it trains and its `--soe-set` options."""
+    """A detector of the study: its name in the tables, the `--model` it trains, its `--soe-set` options and
+    the proposer that evaluates its weights (None: the one named as the model)."""
 
     name: str
     model: str
     soe: dict = field(default_factory=dict)
+    proposer: str | None = None
+
+    @property
+    def proposer_name(self) -> str:
+        return self.proposer or self.model
 
     @property
     def slug(self) -> str:
@@ -94,8 +104,14 @@ class SeedStudySpec:
             if len(pair) != 2 or pair[0] == pair[1] or not set(pair) <= names:
                 raise ConfigError(f"seed study compare: {list(pair)} must name two of the variants "
                                   f"({', '.join(sorted(names))})")
+        from binpick.detector.proposer import check_proposer
+
         for variant in self.variants:
             self.train_config(variant, self.seeds[0], Path("."))  # every run is a valid training
+            try:
+                check_proposer(variant.proposer_name, {"weights": "best.pt"})  # and is evaluated by a proposer
+            except ConfigError as e:
+                raise ConfigError(f"seed study variant {variant.name!r}: {e}") from None
 
     def train_config(self, variant: Variant, seed: int, out: Path) -> TrainConfig:
         """The training config of one variant and seed in the study folder `out`."""
@@ -118,6 +134,9 @@ class SeedStudySpec:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["compare"] = [list(p) for p in self.compare]
+        for v in d["variants"]:  # studies recorded before the key existed keep resuming
+            if v["proposer"] is None:
+                del v["proposer"]
         return d
 
     @classmethod
@@ -125,7 +144,8 @@ class SeedStudySpec:
         """The spec a study folder's config.json records (to_dict read back)."""
         try:
             return cls(data=tuple(d["data"]), tests=tuple(d["tests"]), seeds=tuple(d["seeds"]),
-                       variants=tuple(Variant(v["name"], v["model"], v.get("soe", {})) for v in d["variants"]),
+                       variants=tuple(Variant(v["name"], v["model"], v.get("soe", {}), v.get("proposer"))
+                                     for v in d["variants"]),
                        recipe=d.get("recipe", {}), compare=tuple(tuple(p) for p in d.get("compare", ())))
         except (KeyError, TypeError) as e:
             raise ConfigError(f"not a seed study's config ({e})") from None
@@ -156,11 +176,11 @@ def read_spec(path: Path) -> SeedStudySpec:
             raise ConfigError(f"{where}: {key} must be a list of dataset folders")
     variants = []
     for k, v in enumerate(data.get("variant", [])):
-        if not isinstance(v, dict) or set(v) - {"name", "model", "soe"} or not isinstance(v.get("name"), str) \
-                or not isinstance(v.get("soe", {}), dict):
-            raise ConfigError(f"{where}: variant {k + 1}: give name = \"...\", and model = \"...\" and "
-                              "soe = { OPTION = VALUE } where they differ from the name")
-        variants.append(Variant(v["name"], v.get("model", v["name"]), dict(v.get("soe", {}))))
+        if not isinstance(v, dict) or set(v) - {"name", "model", "soe", "proposer"} \
+                or not isinstance(v.get("name"), str) or not isinstance(v.get("soe", {}), dict):
+            raise ConfigError(f"{where}: variant {k + 1}: give name = \"...\", and model = \"...\", "
+                              "soe = { OPTION = VALUE } and proposer = \"...\" where they differ from the name")
+        variants.append(Variant(v["name"], v.get("model", v["name"]), dict(v.get("soe", {})), v.get("proposer")))
     compare = data.get("compare", [])
     if not isinstance(compare, list) or not all(isinstance(p, list) for p in compare):
         raise ConfigError(f"{where}: compare must be a list of [A, B] variant names")

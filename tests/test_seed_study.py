@@ -53,7 +53,8 @@ def test_bad_specs_are_one_line_errors(tmp_path):
                             ({"recipe": {"lr": 1}}, "unknown option 'lr'; valid: epochs"),
                             ({"compare": (("yolov8-n", "soe"),)}, "must name two of the variants"),
                             ({"variants": (Variant("x", "yolov8-n", {"fusion": False}),)}, "variant 'x'"),
-                            ({"tests": ("a/t", "b/t")}, "test set folder 't' given twice")]:
+                            ({"tests": ("a/t", "b/t")}, "test set folder 't' given twice"),
+                            ({"variants": (Variant("c", "csam-yolov8-n"),)}, "unknown proposer 'csam-yolov8-n'")]:
         with pytest.raises(ValueError, match=message):
             SeedStudySpec(**{**ok, **change})
     path = tmp_path / "s.toml"
