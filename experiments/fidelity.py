@@ -23,7 +23,8 @@ Sources (paths relative to the repository root, each a shipped folder):
   median frame-to-frame jitter, paired bootstrap over trials).
 - `eval`: an eval's metric with its bootstrap interval over frames where the eval has one; `per_frame = true`
   for a share of frames (S2's frames with every bag found once, Cornell accuracy): Wilson's interval over frames.
-- `evals`: several evals (cross-validation folds): the mean with its t interval.
+- `evals`: several evals, or the folds of a cross-validation (each `binpick train --folds` run's fold.json):
+  the mean with its t interval.
 
 Verdicts.  A difference (the paper claims a direction): "reproduced" where the interval excludes 0 on the
 paper's side; "not reproduced" where it excludes 0 on the other side, or holds 0 but excludes the paper's
@@ -157,10 +158,16 @@ def measure(source: dict) -> dict:
         if source.get("per_frame") and value is not None:
             ci = list(wilson_interval(round(value * m["frames"]), m["frames"]))
         return {"value": value, "ci95": ci, "n": m.get("frames"), "unit_n": "frames"}
-    values = [_path_value(files.read_json(_folder(d) / "metrics.json", "an eval's metrics"), metric)
-              for d in source["evals"]]
+    values = [_path_value(_eval_or_fold(_folder(d)), metric) for d in source["evals"]]
     s = mean_interval(values)
     return {"value": s and s["mean"], "ci95": s and s["ci95"], "n": len(values), "unit_n": "folds"}
+
+
+def _eval_or_fold(folder: Path) -> dict:
+    """An eval's metrics.json, or a cross-validation fold's fold.json (`binpick train --folds`)."""
+    if (folder / "metrics.json").is_file() or not (folder / "fold.json").is_file():
+        return files.read_json(folder / "metrics.json", "an eval's metrics")
+    return files.read_json(folder / "fold.json", "a cross-validation fold's result")
 
 
 def _path_value(metrics: dict, dotted: str):
