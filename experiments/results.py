@@ -13,7 +13,7 @@ from pathlib import Path
 
 from binpick.experiments.limits import MAX_SEED
 from binpick.sim.config import without_fault_events
-from binpick.sim.errors import RunFolderError
+from binpick.sim.errors import ConfigError, RunFolderError
 from binpick.sim.files import read_json, read_rows, write_bytes_atomic, write_json_atomic
 
 
@@ -26,6 +26,20 @@ def check_count(value: int, name: str, low: int, high: int) -> None:
     """A count option within its documented bounds, checked before any work starts."""
     if not low <= value <= high:
         raise RunFolderError(f"{name} must be {low}-{high:,}, got {value:,}")
+
+
+def spec_file(text: str, shipped_in: Path, what: str) -> Path:
+    """A spec argument: a file, or the name of a spec shipped in `shipped_in` (NAME.toml); `what` names the
+    kind in the error, which lists the shipped ones."""
+    path = Path(text)
+    if path.suffix or path.exists():
+        return path
+    shipped = shipped_in / f"{text}.toml"
+    if not shipped.is_file():
+        names = sorted(p.stem for p in shipped_in.glob("*.toml"))
+        raise ConfigError(f"{what} {text!r}: no such file and no shipped spec of that name; shipped: "
+                          f"{', '.join(names)} (or give a path to a .toml file)")
+    return shipped
 
 
 @contextlib.contextmanager

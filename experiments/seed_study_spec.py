@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from binpick.detector.yolo.train import TrainConfig
+from binpick.experiments import results
 from binpick.experiments.limits import MAX_SEED
 from binpick.sim import files
 from binpick.sim.errors import ConfigError
@@ -153,15 +154,7 @@ class SeedStudySpec:
 
 def spec_path(text: str) -> Path:
     """A spec argument: a file, or the name of a shipped spec (experiments/seed_studies/NAME.toml)."""
-    path = Path(text)
-    if path.suffix or path.exists():
-        return path
-    shipped = STUDIES / f"{text}.toml"
-    if not shipped.is_file():
-        names = sorted(p.stem for p in STUDIES.glob("*.toml"))
-        raise ConfigError(f"seed study spec {text!r}: no such file and no shipped spec of that name; shipped: "
-                          f"{', '.join(names)} (or give a path to a .toml file)")
-    return shipped
+    return results.spec_file(text, STUDIES, "seed study spec")
 
 
 def read_spec(path: Path) -> SeedStudySpec:

@@ -149,15 +149,7 @@ class SweepSpec:
 
 def spec_path(text: str) -> Path:
     """A spec argument: a file, or the name of a shipped spec (experiments/sweeps/NAME.toml)."""
-    path = Path(text)
-    if path.suffix or path.exists():
-        return path
-    shipped = SWEEPS / f"{text}.toml"
-    if not shipped.is_file():
-        names = sorted(p.stem for p in SWEEPS.glob("*.toml"))
-        raise ConfigError(f"sweep spec {text!r}: no such file and no shipped spec of that name; shipped: "
-                          f"{', '.join(names)} (or give a path to a .toml file)")
-    return shipped
+    return results.spec_file(text, SWEEPS, "sweep spec")
 
 
 def read_spec(path: Path) -> SweepSpec:
