@@ -33,7 +33,7 @@ the observed difference (80% power, two-sided 5%).  A value: "reproduced" where 
 paper's figure (or passes it on the better side), else "not reproduced".  A bound (`bound = "below"` or
 "above": the paper claims the figure is below or above paper_value, e.g. boxes smaller than the truth):
 "reproduced" where the whole interval is on that side, "not reproduced" where it is all on the other,
-else "inconclusive".  No interval: "no interval".
+else "inconclusive".  No interval: "no interval"; no figure (a seed study not run yet): "not measured yet".
 """
 
 from __future__ import annotations
@@ -211,7 +211,9 @@ def _jitter_difference(rows_a: list[dict], rows_b: list[dict]) -> dict:
 
 def verdict(claim: dict, m: dict) -> str:
     """The verdict of a claim given binpick's figure (the module docstring's rules)."""
-    if m["value"] is None or m["ci95"] is None:
+    if m["value"] is None:
+        return "not measured yet"
+    if m["ci95"] is None:
         return "no interval"
     lo, hi = m["ci95"]
     paper, sign = claim.get("paper_value"), 1 if claim.get("better", "higher") == "higher" else -1

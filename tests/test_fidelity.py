@@ -27,7 +27,7 @@ def test_every_verdict_of_a_difference():
     assert verdict(down, _diff(-1.0, -1.5, -0.5)) == "reproduced"
     assert verdict({"better": "lower"}, _diff(0.2, 0.1, 0.3)) == "not reproduced (the other way)"  # no paper figure
     assert verdict(up, {"value": 0.05, "ci95": None, "difference": True}) == "no interval"
-    assert verdict(up, {"value": None, "ci95": None}) == "no interval"
+    assert verdict(up, {"value": None, "ci95": None}) == "not measured yet"
 
 
 def test_every_verdict_of_a_value_and_a_bound():
