@@ -10,7 +10,7 @@ import pytest
 from scipy import stats
 
 from binpick.experiments.cli import main
-from binpick.experiments.seed_study import mean_interval, run_study, welch_difference
+from binpick.experiments.seed_study import mean_interval, run_study, seeds_readme_table, welch_difference
 from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_spec
 
 SPEC = """
@@ -93,6 +93,11 @@ def test_study_trains_every_seed_evaluates_and_resumes(tmp_path):
     with pytest.raises(ValueError, match="--resume"):
         run_study(spec, out, progress=False)
     first = json.loads((out / "seeds.json").read_text())
+    assert main(["report", str(out), "--ship", str(tmp_path / "shipped")]) == 0  # its record, without weights
+    shipped = tmp_path / "shipped" / "study"
+    assert not list(shipped.rglob("*.pt")) and (shipped / "train" / "yolov8-n" / "seed1" / "log.csv").is_file()
+    assert seeds_readme_table(shipped) == seeds_readme_table(out)  # the README's view, from the record alone
+    assert main(["report", str(shipped), "--table", "seeds"]) == 0
     (out / "eval" / "yolov8-n" / "seed0" / "test" / "metrics.json").unlink()  # a study killed before this eval
     run_study(spec, out, resume=True, progress=False)
     assert json.loads((out / "seeds.json").read_text()) == first  # the same weights, the same figures

@@ -22,7 +22,8 @@ def add_arguments(p) -> None:
     p.add_argument("--before", type=Path, default=None, help="--table scenes: closed_loop.csv of an earlier report")
     p.add_argument("--ship", type=Path, default=None, metavar="DEST",
                    help="copy the runs' records (config, summary or metrics, rows gzip-compressed) into DEST/NAME; a "
-                   "sweep folder: its tables and every cell")
+                   "sweep folder: its tables and every cell; a seed study (binpick seeds): its tables, each run's log "
+                   "and each evaluation's metrics, no weights")
 
 
 def run(args) -> int:
@@ -31,11 +32,16 @@ def run(args) -> int:
         raise ConfigError(f"not a run folder: {', '.join(missing)}")
     if args.ship is not None:
         from binpick.experiments.results import ship_run
+        from binpick.experiments.seed_study import ship_study
         from binpick.experiments.sweep import ship_sweep
 
         for d in args.dirs:
-            is_sweep = (d / "sweep.json").is_file() or (d / "cells").is_dir()  # finished, or its cells begun
-            print(ship_sweep(d, args.ship) if is_sweep else ship_run(d, args.ship))
+            if (d / "sweep.json").is_file() or (d / "cells").is_dir():  # a sweep, finished or its cells begun
+                print(ship_sweep(d, args.ship))
+            elif (d / "seeds.json").is_file() or (d / "train").is_dir():  # a seed study
+                print(ship_study(d, args.ship))
+            else:
+                print(ship_run(d, args.ship))
         return 0
     if args.table or args.by:
         from binpick.experiments.readme_tables import readme_table
