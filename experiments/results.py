@@ -159,10 +159,11 @@ def run_rows(run_dir: Path) -> list[dict]:
 
 def ship_run(run_dir: Path, dest: Path) -> Path:
     """Copy a run folder's record (config.json, summary.json or metrics.json, the rows gzip-compressed with no
-    timestamp, so the same rows give the same bytes) to dest/<its name>; returns that folder."""
+    timestamp, so the same rows give the same bytes; a cross-validation fold's training: fold.json, its
+    train_config.json and log.csv, no weights) to dest/<its name>; returns that folder."""
     out = dest / run_dir.name
     out.mkdir(parents=True, exist_ok=True)
-    for name in ("config.json", "summary.json", "metrics.json"):
+    for name in ("config.json", "summary.json", "metrics.json", "fold.json", "train_config.json", "log.csv"):
         if (run_dir / name).is_file():
             shutil.copyfile(run_dir / name, out / name)
     rows = run_rows(run_dir)
