@@ -29,6 +29,7 @@ from binpick.sim import files
 METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small", "center_error_px": "centre error, px"}
 LOWER_IS_BETTER = {"center_error_px"}  # of the proposals matched to a part (IoU >= 0.5), mean over the test set
 FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights are best.pt
+LATE_EPOCHS = 5
 
 
 def run_study(spec: SeedStudySpec, out: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
@@ -95,13 +96,16 @@ def _job(job: tuple[dict, str, str, int]) -> tuple[str, int]:
 
 def training_summary(log_csv: Path, epochs: int) -> dict:
     """From a training run's log.csv: epochs run, the best epoch (the first with the highest fitness, as
-    best.pt keeps it) and its validation metrics, and whether the run stopped early."""
+    best.pt keeps it) and its validation metrics, whether the run stopped early, and `late_gain`: how much the
+    best fitness of the last LATE_EPOCHS epochs is above the best before them (near 0: validation stopped
+    rising at this budget; None for shorter runs)."""
     import csv
 
     rows = list(csv.DictReader(log_csv.read_text(encoding="utf-8").splitlines()))
     fitness = [sum(w * float(r[k]) for k, w in FITNESS.items()) for r in rows]
     best = int(np.argmax(fitness))
-    return {"epochs_run": len(rows), "best_epoch": best + 1, "val_fitness": fitness[best],
+    late = max(fitness[-LATE_EPOCHS:]) - max(fitness[:-LATE_EPOCHS]) if len(fitness) > LATE_EPOCHS else None
+    return {"epochs_run": len(rows), "best_epoch": best + 1, "val_fitness": fitness[best], "late_gain": late,
             "val": {k: float(rows[best][k]) for k in METRICS if k in rows[best]}, "stopped_early": len(rows) < epochs}
 
 
@@ -208,8 +212,9 @@ def metric_table(summary: dict, metric: str) -> str:
 
 
 def seeds_table(summary: dict) -> str:
-    """Every finished run: best epoch on validation (of the epochs run), validation fitness, the test sets'
-    AP_small; the variant's best seed (highest validation fitness, the one to ship) marked."""
+    """Every finished run: best epoch on validation (of the epochs run), validation fitness (0.1 mAP50 + 0.9
+    mAP50-95, as training keeps best.pt) and how much of it came in the last epochs, the test sets' AP_small;
+    the variant's best seed (highest validation fitness, the one to ship) marked."""
     tests = [Path(t).name for t in summary["spec"]["tests"]]
     rows = []
     for name, v in summary["variants"].items():
@@ -217,8 +222,10 @@ def seeds_table(summary: dict) -> str:
             t = s["training"]
             rows.append([name, f"{seed}{' (best)' if seed == v['best_seed'] else ''}",
                          f"{t['best_epoch']} of {t['epochs_run']}{' (stopped early)' if t['stopped_early'] else ''}",
-                         f"{t['val_fitness']:.3f}", *(_number(s["tests"][x]["ap_small"]) for x in tests)])
-    return markdown_table(["variant", "seed", "best epoch", "val fitness", *(f"{x} AP_small" for x in tests)], rows)
+                         f"{t['val_fitness']:.3f}", "-" if t.get("late_gain") is None else f"{t['late_gain']:+.3f}",
+                         *(_number(s["tests"][x]["ap_small"]) for x in tests)])
+    return markdown_table(["variant", "seed", "best epoch", "val fitness", f"its gain in the last {LATE_EPOCHS} epochs",
+                           *(f"{x} AP_small" for x in tests)], rows)
 
 
 def comparison_table(summary: dict) -> str:
