@@ -238,8 +238,9 @@ def comparison_table(summary: dict) -> str:
 
 def _markdown(summary: dict) -> str:
     spec = summary["spec"]
+    options = " ".join(f"--{key.replace('_', '-')} {value}" for key, value in spec["recipe"].items())
     parts = [f"# Seed study: {len(spec['variants'])} detectors x seeds {', '.join(map(str, spec['seeds']))}",
-             "", f"Trained on {', '.join(spec['data'])} ({summary['epochs']} epochs, recipe {spec['recipe']}); "
+             "", f"Trained on {', '.join(spec['data'])} (`binpick train` with {options}); "
              "each seed's best epoch on validation is its weights, evaluated on the test split of each test set. "
              "Mean over seeds (95% t interval).", ""]
     for metric, label in METRICS.items():
@@ -289,6 +290,7 @@ def _plot(summary: dict, path: Path) -> None:
             err = None if s["ci95"] is None else [[s["mean"] - s["ci95"][0]], [s["ci95"][1] - s["mean"]]]
             ax.errorbar([k + 0.15], [s["mean"]], yerr=err, fmt="s", color=colour, capsize=4)
         ax.set_xticks(range(len(names)), names, rotation=35, ha="right", fontsize=7)
+        ax.set_xlim(-0.5, len(names) - 0.5)
         ax.set_title(test, fontsize=9)
         ax.set_ylabel("AP_small (seeds; mean, 95% CI)")
         ax.grid(alpha=0.3)
@@ -299,9 +301,9 @@ def _plot(summary: dict, path: Path) -> None:
 
 
 def ship_study(out: Path, dest: Path) -> Path:
-    """Copy a study's record to dest/<its name>: config.json, seeds.json/md/png, each run's train_config.json,
-    log.csv and training.png, and each evaluation's metrics.json (no weights: the best seeds ship in
-    detector/weights/)."""
+    """Copy a study's record to dest/<its name>: config.json, seeds.json/md/png, and of each finished run (its
+    evaluations all written) its train_config.json, log.csv and training.png and each evaluation's metrics.json
+    (no weights: the best seeds ship in detector/weights/).  A run still training is left out."""
     import shutil
 
     spec = read_study_spec(out)
@@ -311,7 +313,7 @@ def ship_study(out: Path, dest: Path) -> Path:
         if (out / name).is_file():
             shutil.copyfile(out / name, target / name)
     for v in spec.variants:
-        for seed in spec.seeds:
+        for seed in (s for s in spec.seeds if _job_done(spec, out, v, s)):
             pairs = [(spec.run_dir(out, v, seed) / n, spec.run_dir(target, v, seed) / n)
                      for n in ("train_config.json", "log.csv", "training.png")]
             pairs += [(spec.eval_dir(out, v, seed, t) / "metrics.json", spec.eval_dir(target, v, seed, t) /
