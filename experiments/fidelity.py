@@ -101,9 +101,16 @@ def _folder(text: str) -> Path:
     return path
 
 
-def _study(source: dict) -> dict:
+def _study_seeds(source: dict, variant: str) -> dict:
+    """The finished seeds of a study's variant (seed -> its training and test metrics), checked: the variant
+    and the test set are the study's."""
     folder = _folder(source["study"])
-    return study_results(read_study_spec(folder), folder)
+    study = study_results(read_study_spec(folder), folder)
+    tests = [Path(t).name for t in study["spec"]["tests"]]
+    if variant not in study["variants"] or source.get("test") not in tests:
+        raise ConfigError(f"claims: study {folder} has variants {', '.join(study['variants'])} and test sets "
+                          f"{', '.join(tests)}; got {variant!r} on {source.get('test')!r}")
+    return study["variants"][variant]["seeds"]
 
 
 def _rows(text: str) -> list[dict]:
@@ -115,13 +122,13 @@ def measure(source: dict) -> dict:
     True, `n` (trials or seeds a side) and what an inconclusive one would need (`settle`)."""
     kind, metric = _kind(source), source.get("metric", "success")
     if kind == "study_value":
-        s = _study(source)["variants"][source["variant"]]["summary"].get(source["test"], {}).get(metric)
+        seeds = _study_seeds(source, source["variant"]).values()
+        s = mean_interval([seed["tests"][source["test"]][metric] for seed in seeds])
         if s is None:
             return {"value": None, "ci95": None, "n": 0}
         return {"value": s["mean"], "ci95": s["ci95"], "n": s["n"], "unit_n": "seeds"}
     if kind == "study_diff":
-        study = _study(source)
-        values = [[s["tests"][source["test"]][metric] for s in study["variants"][v]["seeds"].values()]
+        values = [[s["tests"][source["test"]][metric] for s in _study_seeds(source, v).values()]
                   for v in (source["a"], source["b"])]
         d = welch_difference(*values)
         if d is None:
@@ -138,6 +145,9 @@ def measure(source: dict) -> dict:
 
             rows = [r for r in rows if len(r.get("visible_classes", [])) == 1
                     and r["visible_classes"][0].removeprefix("bit_") in BIT_PICK]
+        if not rows:
+            raise ConfigError(f"claims: run {source['run']} has no trial rows" + (f" of {source['rows']}" if
+                                                                               source.get("rows") else ""))
         k = sum(r["success"] for r in rows)
         return {"value": k / len(rows), "ci95": list(wilson_interval(k, len(rows))), "n": len(rows),
                 "unit_n": "trials"}

@@ -55,6 +55,23 @@ def test_figures_come_from_the_shipped_rows(monkeypatch):
     assert exact["value"] == pytest.approx(8 / 60) and exact["ci95"][0] < 8 / 60 < exact["ci95"][1]
 
 
+def test_figures_of_a_seed_study(monkeypatch):
+    import json
+
+    monkeypatch.chdir(ROOT)
+    study = "docs/results/s0-seeds"
+    seeds = json.loads((ROOT / study / "seeds.json").read_text())["variants"]["yolov8-n"]
+    value = measure({"study": study, "variant": "yolov8-n", "test": "dense-test120", "metric": "ap_small"})
+    assert value["value"] == pytest.approx(seeds["summary"]["dense-test120"]["ap_small"]["mean"])
+    assert value["n"] == len(seeds["seeds"]) and value["ci95"][0] < value["value"] < value["ci95"][1]
+    same = measure({"study": study, "a": "yolov8-n", "b": "yolov8-n", "test": "dense-test120", "metric": "ap_small"})
+    assert same["value"] == 0.0 and same["ci95"][0] < 0 < same["ci95"][1]  # a detector against itself
+    with pytest.raises(ValueError, match="has variants yolov8-n"):
+        measure({"study": study, "variant": "yolov9", "test": "dense-test120"})
+    with pytest.raises(ValueError, match="got 'yolov8-n' on 'bin-test'"):
+        measure({"study": study, "variant": "yolov8-n", "test": "bin-test"})
+
+
 def test_bad_claims_are_one_line_errors(tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)
     cases = [('[[claim]]\nseed = "S0"\nclaim = "x"\npaper = "1"\nsource = { run = "a" }\ncolour = 1\n',
