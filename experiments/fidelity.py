@@ -88,10 +88,8 @@ def _kind(source: dict) -> str | None:
         return None
     if "study" in source:
         return "study_diff" if {"a", "b"} <= set(source) else "study_value" if "variant" in source else None
-    for kind in ("run_a", "run", "evals", "eval"):
-        if kind in source:
-            return {"run_a": "pair", "run": "run", "evals": "folds", "eval": "eval"}[kind]
-    return None
+    return next((kind for key, kind in (("run_a", "pair"), ("run", "run"), ("evals", "folds"), ("eval", "eval"))
+                 if key in source), None)
 
 
 def _folder(text: str) -> Path:
@@ -101,16 +99,17 @@ def _folder(text: str) -> Path:
     return path
 
 
-def _study_seeds(source: dict, variant: str) -> dict:
-    """The finished seeds of a study's variant (seed -> its training and test metrics), checked: the variant
-    and the test set are the study's."""
+def _study_variants(source: dict, *names: str) -> list[dict]:
+    """The named variants' records of a study (read once: finished seeds and summary over them), checked:
+    the variants and the test set are the study's."""
     folder = _folder(source["study"])
     study = study_results(read_study_spec(folder), folder)
     tests = [Path(t).name for t in study["spec"]["tests"]]
-    if variant not in study["variants"] or source.get("test") not in tests:
-        raise ConfigError(f"claims: study {folder} has variants {', '.join(study['variants'])} and test sets "
-                          f"{', '.join(tests)}; got {variant!r} on {source.get('test')!r}")
-    return study["variants"][variant]["seeds"]
+    for name in names:
+        if name not in study["variants"] or source.get("test") not in tests:
+            raise ConfigError(f"claims: study {folder} has variants {', '.join(study['variants'])} and test sets "
+                              f"{', '.join(tests)}; got {name!r} on {source.get('test')!r}")
+    return [study["variants"][name] for name in names]
 
 
 def _rows(text: str) -> list[dict]:
@@ -122,14 +121,14 @@ def measure(source: dict) -> dict:
     True, `n` (trials or seeds a side) and what an inconclusive one would need (`settle`)."""
     kind, metric = _kind(source), source.get("metric", "success")
     if kind == "study_value":
-        seeds = _study_seeds(source, source["variant"]).values()
-        s = mean_interval([seed["tests"][source["test"]][metric] for seed in seeds])
+        (variant,) = _study_variants(source, source["variant"])
+        s = variant["summary"].get(source["test"], {}).get(metric)  # no seed finished: no summary
         if s is None:
             return {"value": None, "ci95": None, "n": 0}
         return {"value": s["mean"], "ci95": s["ci95"], "n": s["n"], "unit_n": "seeds"}
     if kind == "study_diff":
-        values = [[s["tests"][source["test"]][metric] for s in _study_seeds(source, v).values()]
-                  for v in (source["a"], source["b"])]
+        values = [[s["tests"][source["test"]][metric] for s in variant["seeds"].values()]
+                  for variant in _study_variants(source, source["a"], source["b"])]
         d = welch_difference(*values)
         if d is None:
             return {"value": None, "ci95": None, "n": 0, "difference": True}

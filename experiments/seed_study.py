@@ -157,13 +157,12 @@ def study_results(spec: SeedStudySpec, out: Path) -> dict:
         seeds = {}
         for seed in spec.seeds:
             log = spec.run_dir(out, v, seed) / "log.csv"
-            metric_files = {Path(t).name: spec.eval_dir(out, v, seed, t) / "metrics.json" for t in spec.tests}
-            if not log.is_file() or not all(p.is_file() for p in metric_files.values()):
+            if not log.is_file() or not _job_done(spec, out, v, seed):
                 continue
             tests = {}
-            for name, path in metric_files.items():
-                m = files.read_json(path, "an evaluation's metrics")
-                tests[name] = {k: m[k] for k in METRICS}
+            for t in spec.tests:
+                m = files.read_json(spec.eval_dir(out, v, seed, t) / "metrics.json", "an evaluation's metrics")
+                tests[Path(t).name] = {k: m[k] for k in METRICS}
             seeds[seed] = {"training": training_summary(log, epochs), "tests": tests}
         best_seed = max(seeds, key=lambda s: seeds[s]["training"]["val_fitness"]) if seeds else None
         summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()]) for k in METRICS}
@@ -280,12 +279,11 @@ def _plot(summary: dict, path: Path) -> None:
     for ax, test in zip(axes[0], tests, strict=True):
         for k, name in enumerate(names):
             v = summary["variants"][name]
-            values = [s["tests"][test]["ap_small"] for s in v["seeds"].values()]
             s = v["summary"][test]["ap_small"]
             if s is None:
                 continue
             colour = f"C{k}"
-            values = [x for x in values if x is not None]
+            values = [x for x in (seed["tests"][test]["ap_small"] for seed in v["seeds"].values()) if x is not None]
             ax.plot([k] * len(values), values, "o", color=colour, alpha=0.5, ms=4)
             err = None if s["ci95"] is None else [[s["mean"] - s["ci95"][0]], [s["ci95"][1] - s["mean"]]]
             ax.errorbar([k + 0.15], [s["mean"]], yerr=err, fmt="s", color=colour, capsize=4)
