@@ -13,8 +13,29 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from binpick.sim.errors import WeightsError
+from binpick.sim.errors import ConfigError, WeightsError
 from binpick.sim.files import write_bytes_atomic, write_text_atomic
+
+
+def training_device(name: str) -> torch.device:
+    """The device a run trains on: "cpu", "cuda" or "cuda:N" (checked against the GPUs torch sees).  On CUDA,
+    cuDNN picks deterministic kernels: the same seed trains the same weights again on the same GPU (a GPU's
+    weights differ from the CPU's by floating-point rounding, not by the data they saw: batches are drawn on
+    the CPU from the same seeded generator)."""
+    try:
+        device = torch.device(name)
+    except (RuntimeError, TypeError):
+        device = None
+    if device is None or device.type not in ("cpu", "cuda"):
+        raise ConfigError(f"--device must be cpu, cuda or cuda:N, got {name!r}")
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"--device {name}: torch sees no CUDA GPU here (torch {torch.__version__}); valid: cpu")
+        if (device.index or 0) >= torch.cuda.device_count():
+            raise ConfigError(f"--device {name}: torch sees {torch.cuda.device_count()} GPU(s), "
+                              f"cuda:0-cuda:{torch.cuda.device_count() - 1}")
+        torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = True, False
+    return device
 
 
 def load_checkpoint(out: Path, train_config: dict, resume: bool, model: torch.nn.Module, optimizer,

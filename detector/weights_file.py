@@ -43,7 +43,7 @@ def save_weights(model: nn.Module, path: Path, extra: dict | None = None) -> Non
     extra = {**(extra or {}), "trained_on": trained_on(model)}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().half() if v.is_floating_point() else v.detach().clone()
+    state = {k: v.detach().cpu().half() if v.is_floating_point() else v.detach().cpu().clone()
              for k, v in model.state_dict().items()}
     tmp = path.with_name(path.name + ".tmp")  # whole or not at all
     torch.save({"format": model.WEIGHTS_FORMAT, "config": model.cfg.to_dict(), "state_dict": state,

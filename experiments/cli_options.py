@@ -116,6 +116,11 @@ def add_resume(p: argparse.ArgumentParser, what: str, progress: bool = True) -> 
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def add_device(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--device", default="cpu", help="where the networks train: cpu (default), cuda or cuda:N; "
+                   "batches are drawn on the CPU alike, so a seed sees the same data on either")
+
+
 def out_path(p: argparse.ArgumentParser, help: str, default: Path | None = None, required: bool = False) -> None:
     p.add_argument("--out", type=Path, default=default, required=required, help=help)
 

@@ -32,15 +32,19 @@ FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights a
 LATE_EPOCHS = 5
 
 
-def run_study(spec: SeedStudySpec, out: Path, workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
-    """Train and evaluate every variant and seed not done yet (`workers` runs side by side, one thread each),
-    then write the tables; returns the summary."""
+def run_study(spec: SeedStudySpec, out: Path, workers: int = 1, resume: bool = False, progress: bool = True,
+              device: str = "cpu") -> dict:
+    """Train and evaluate every variant and seed not done yet (`workers` runs side by side, one thread each;
+    the networks train on `device`, cpu or cuda[:N], and are evaluated on the CPU), then write the tables;
+    returns the summary."""
     from binpick.detector import dataset
+    from binpick.detector.training_run import training_device
 
     results.check_count(workers, "--workers", 1, MAX_WORKERS)
+    training_device(device)  # a bad --device is one line before any run starts
     for root in (*spec.data, *spec.tests):
         dataset.read_splits(Path(root))
-    jobs = [(spec.to_dict(), str(out), v.name, seed) for v in spec.variants for seed in spec.seeds]
+    jobs = [(spec.to_dict(), str(out), v.name, seed, device) for v in spec.variants for seed in spec.seeds]
     with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "seed study",
                                                 lambda: (out / "train").exists()):
         todo = [j for j in jobs if not _job_done(spec, out, _variant(spec, j[2]), j[3])]
@@ -75,7 +79,7 @@ def _job_done(spec: SeedStudySpec, out: Path, variant: Variant, seed: int) -> bo
     return all((spec.eval_dir(out, variant, seed, t) / "metrics.json").is_file() for t in spec.tests)
 
 
-def _job(job: tuple[dict, str, str, int]) -> tuple[str, int]:
+def _job(job: tuple[dict, str, str, int, str]) -> tuple[str, int]:
     """One variant and seed: its training (resumed), then its evaluations on the test sets not yet written."""
     import torch
 
@@ -83,10 +87,10 @@ def _job(job: tuple[dict, str, str, int]) -> tuple[str, int]:
     from binpick.experiments.eval_run import evaluate
 
     torch.set_num_threads(1)
-    spec_dict, out_text, name, seed = job
+    spec_dict, out_text, name, seed, device = job
     spec, out = SeedStudySpec.from_dict(spec_dict), Path(out_text)
     variant = _variant(spec, name)
-    report = train(spec.train_config(variant, seed, out), resume=True, progress=False)
+    report = train(spec.train_config(variant, seed, out), resume=True, progress=False, device=device)
     for test in spec.tests:
         where = spec.eval_dir(out, variant, seed, test)
         if not (where / "metrics.json").is_file():

@@ -30,6 +30,9 @@ class AnchorGroups:
     sides: torch.Tensor
     level: torch.Tensor
 
+    def to(self, device: torch.device | str) -> AnchorGroups:
+        return AnchorGroups(self.centres.to(device), self.sides.to(device), self.level.to(device))
+
 
 def anchor_groups(map_shapes: list[tuple[int, int]], image_shape: tuple[int, int], cfg: MSGDConfig) -> AnchorGroups:
     """Groups of maps (h_i, w_i) over an image (H, W): grid points at (j + 0.5) W / w_i."""
@@ -83,11 +86,13 @@ class Match:
 def match(groups: AnchorGroups, rects: torch.Tensor, cfg: MSGDConfig) -> Match:
     """The fully matching model on one image's rectangles (G, 5)."""
     N, A = len(groups.sides), cfg.n_angles
+    like = {"device": groups.sides.device}
     if len(rects) == 0:
-        return Match(torch.zeros(N, dtype=torch.bool), torch.zeros(N, A), torch.zeros(N, A, dtype=torch.long))
+        return Match(torch.zeros(N, dtype=torch.bool, **like), torch.zeros(N, A, **like),
+                     torch.zeros(N, A, dtype=torch.long, **like))
     iou = square_iou(groups.centres, groups.sides, rects[:, :2], cover_sides(rects))  # (N, G)
     classes = angle_class(rects[:, 4], cfg)
-    grasp, index = torch.zeros(N, A), torch.zeros(N, A, dtype=torch.long)
+    grasp, index = torch.zeros(N, A, **like), torch.zeros(N, A, dtype=torch.long, **like)
     for j in range(A):
         best, idx = iou.masked_fill(classes[None] != j, -1.0).max(1)
         grasp[:, j] = (best > cfg.t_g).float()

@@ -39,7 +39,8 @@ def predict(model: MSGD, rgb: np.ndarray, depth: np.ndarray | None, top: int = 1
     x = np.zeros((4 if cfg.rgbd else 3, Hp, Wp), np.float32)
     x[:, :H, :W] = network_input(rgb, depth if cfg.rgbd else None)
     model.eval()
-    maps = model(torch.from_numpy(x)[None])
+    device = next(model.parameters()).device  # a network in training may be on a GPU
+    maps = [m.cpu() for m in model(torch.from_numpy(x)[None].to(device))]
     groups = anchor_groups([m.shape[2:] for m in maps], (Hp, Wp), cfg)
     bg, grasp, reg = flatten(maps, cfg)
     scores = grasp[0].sigmoid()

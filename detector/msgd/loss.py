@@ -54,7 +54,7 @@ class MSGDLoss:
         cfg = self.cfg
         bg_logits, grasp_logits, reg = flatten(maps, cfg)
         A = cfg.n_angles
-        theta_a = torch.arange(A, dtype=torch.float32) * cfg.unit_angle
+        theta_a = torch.arange(A, dtype=torch.float32, device=bg_logits.device) * cfg.unit_angle
         l_bg = l_grasp = l_box = bg_logits.sum() * 0.0
         n_fg = n_pos = 0
         for b, r in enumerate(rects):

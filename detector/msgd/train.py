@@ -26,7 +26,7 @@ from binpick.detector.msgd.infer import predict
 from binpick.detector.msgd.loss import MSGDLoss
 from binpick.detector.msgd.model import MSGD
 from binpick.detector.training_limits import check_training_options
-from binpick.detector.training_run import fit
+from binpick.detector.training_run import fit, training_device
 from binpick.detector.weights_file import save_weights
 from binpick.sim.errors import ConfigError
 from binpick.sim.files import write_json_atomic
@@ -87,8 +87,10 @@ def cornell_on(model: MSGD, frames: list[tuple[Path, str]]) -> dict:
     return cornell_accuracy(preds, gts)
 
 
-def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True) -> dict:
+def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True, device: str = "cpu") -> dict:
+    """Train (or continue) the run cfg.out on `device` (cpu, cuda, cuda:N; as detector.yolo.train.train)."""
     out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
+    where = training_device(device)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     model_cfg = cfg.model_config()
@@ -101,19 +103,20 @@ def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True
         raise dataset.DatasetError("no held-out frames to validate on; make more frames or change --splits")
     val_frames = held_out[:cfg.val_frames]  # each epoch; a fold's whole held-out set at its end
     samples = RectSamples(train_frames, model_cfg.rgbd, cfg.crop, cfg.seed)
-    model = MSGD(model_cfg)
+    model = MSGD(model_cfg).to(where)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     write_json_atomic(out / "train_config.json", cfg.to_dict())
     loss_fn = MSGDLoss(model_cfg)
     total = cfg.epochs * cfg.iters
     with torch.no_grad():
-        shapes = [m.shape[2:] for m in model.eval()(torch.zeros(1, 4 if model_cfg.rgbd else 3, cfg.crop, cfg.crop))]
-    groups = anchor_groups(shapes, (cfg.crop, cfg.crop), model_cfg)
+        probe = torch.zeros(1, 4 if model_cfg.rgbd else 3, cfg.crop, cfg.crop, device=where)
+        shapes = [m.shape[2:] for m in model.eval()(probe)]
+    groups = anchor_groups(shapes, (cfg.crop, cfg.crop), model_cfg).to(where)
     last = {}  # the last validation's full result (best.pt records all of it)
 
     def batch_loss():
         images, rects = samples.batch(cfg.batch)
-        return loss_fn(model(images), groups, rects)
+        return loss_fn(model(images.to(where)), groups, [r.to(where) for r in rects])
 
     def evaluate(epoch: int) -> tuple[dict, float]:
         last.update(cornell_on(model, val_frames))

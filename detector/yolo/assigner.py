@@ -37,8 +37,9 @@ class TaskAlignedAssigner:
         B, A, C = pred_scores.shape
         G = gt_boxes.shape[1]
         if G == 0:
-            return Assignment(torch.zeros(B, A, 4), torch.zeros(B, A, C), torch.zeros(B, A, dtype=torch.bool),
-                              torch.zeros(B, A, dtype=torch.long))
+            like = {"device": pred_scores.device}
+            return Assignment(torch.zeros(B, A, 4, **like), torch.zeros(B, A, C, **like),
+                              torch.zeros(B, A, dtype=torch.bool, **like), torch.zeros(B, A, dtype=torch.long, **like))
         x, y = points[:, 0], points[:, 1]
         inside = ((x[None, None] > gt_boxes[..., 0:1]) & (x[None, None] < gt_boxes[..., 2:3])
                   & (y[None, None] > gt_boxes[..., 1:2]) & (y[None, None] < gt_boxes[..., 3:4]))  # (B, G, A)
@@ -68,7 +69,7 @@ class TaskAlignedAssigner:
         norm = (align.amax(-1, keepdim=True) + self.eps)
         max_iou = (iou * chosen).amax(-1, keepdim=True)
         weight = (align / norm * max_iou).amax(1)  # (B, A)
-        scores = torch.zeros(B, A, C)
+        scores = torch.zeros(B, A, C, device=pred_scores.device)
         scores.scatter_(2, cls[..., None], 1.0)
         scores = scores * (weight * foreground)[..., None]
         return Assignment(boxes, scores, foreground, gt_index)

@@ -54,6 +54,15 @@ def network_input(image_rgb: np.ndarray) -> torch.Tensor:
     return x
 
 
+def _run(model, x: torch.Tensor) -> list[torch.Tensor]:
+    """The network's maps of x, on the CPU: a torch model runs on its parameters' device (a network in training on
+    a GPU), anything else (an ONNX Runtime session) as it is."""
+    device = next(model.parameters()).device if isinstance(model, torch.nn.Module) else None
+    if device is None or device.type == "cpu":
+        return model(x)
+    return [m.cpu() for m in model(x.to(device))]
+
+
 @torch.no_grad()
 def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: float = 0.6,
            max_det: int = 300, min_reliability: float | None = None) -> Detections:
@@ -63,7 +72,7 @@ def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: floa
     x = network_input(image_rgb)
     H, W = image_rgb.shape[:2]
     model.eval()
-    maps = model(x)
+    maps = _run(model, x)
     boxes, class_scores, strides, aux = predictions(maps, model.cfg)
     boxes = boxes[0]
     scores, classes = class_scores[0].max(-1)

@@ -14,7 +14,7 @@ real cell the belt encoder or optical flow gives it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import torch
 import torch.nn.functional as F
@@ -50,10 +50,15 @@ class Targets:
     instance: torch.Tensor | None = None
     pairs: torch.Tensor | None = None
 
+    def to(self, device: torch.device | str) -> Targets:
+        """These targets on `device` (the training network's)."""
+        return replace(self, **{f.name: getattr(self, f.name).to(device) for f in fields(self)
+                                if getattr(self, f.name) is not None})
+
     def small_prior(self) -> torch.Tensor:
         """The batch's share of small objects (S0 eq. 8's mean(z))."""
         if self.small is None or not self.valid.any():
-            return torch.zeros(())
+            return torch.zeros((), device=self.labels.device)
         return self.small[self.valid].float().mean()
 
 
@@ -122,7 +127,8 @@ class DetectionLoss:
         """L_cons over the batch's frame pairs; h (B, A, 6): box and grasp centre per anchor, px."""
         B, G = t.labels.shape
         weights = a.scores.sum(-1) * a.foreground  # (B, A)
-        member = (a.gt_index[:, None, :] == torch.arange(G)[None, :, None]) * weights[:, None, :]  # (B, G, A)
+        objects = torch.arange(G, device=h.device)[None, :, None]
+        member = (a.gt_index[:, None, :] == objects) * weights[:, None, :]  # (B, G, A)
         mass = member.sum(-1)
         h_obj = torch.einsum("bga,bad->bgd", member, h) / mass.clamp(min=1e-9)[..., None]  # (B, G, 6)
         seen = t.valid & (mass > 0)

@@ -158,7 +158,7 @@ def flatten(maps: list[torch.Tensor], cfg: ModelConfig) -> tuple[torch.Tensor, t
 
 def decode_boxes(box_dist: torch.Tensor, points: torch.Tensor, strides: torch.Tensor) -> torch.Tensor:
     """DFL expectation -> (B, A, 4) boxes x0, y0, x1, y1 in px."""
-    bins = torch.arange(box_dist.shape[-1], dtype=box_dist.dtype)
+    bins = torch.arange(box_dist.shape[-1], dtype=box_dist.dtype, device=box_dist.device)
     ltrb = (box_dist.softmax(-1) * bins).sum(-1) * strides
     return torch.cat([points - ltrb[..., :2], points + ltrb[..., 2:]], -1)
 

@@ -15,7 +15,7 @@ import torch
 from binpick.detector import dataset
 from binpick.detector.evaluation import coco_metrics
 from binpick.detector.training_limits import check_training_options
-from binpick.detector.training_run import fit
+from binpick.detector.training_run import fit, training_device
 from binpick.detector.weights_file import save_weights
 from binpick.detector.yolo.config import ModelConfig, SOEConfig
 from binpick.detector.yolo.data import DetectionSamples, dataset_class_ids
@@ -129,8 +129,12 @@ def _initial_model(cfg: TrainConfig, data_class_ids: tuple[int, ...]) -> Detecto
     return model.float().train()
 
 
-def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+def train(cfg: TrainConfig, resume: bool = False, progress: bool = True, device: str = "cpu") -> dict:
+    """Train (or with `resume`, continue) the run cfg.out on `device` (training_run.training_device: cpu, cuda,
+    cuda:N; not part of the config, so a run may continue on another device).  Returns epochs_run, best_fitness,
+    history and the best weights' path."""
     out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
+    where = training_device(device)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     class_ids = dataset_class_ids(roots)
@@ -140,6 +144,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     else:
         model_cfg = cfg.model_config(num_classes=len(class_ids), class_ids=class_ids)
         model = Detector(model_cfg)
+    model.to(where)
     opt = torch.optim.SGD(_param_groups(model, cfg.weight_decay), lr=cfg.lr0, momentum=cfg.momentum, nesterov=True)
     training_data = dataset.training_record([(r, f) for r in roots for f in dataset.split_ids(r, "train")])
     samples = DetectionSamples(roots, "train", class_ids, crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed)
@@ -160,6 +165,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
 
     def batch_loss():
         images, targets = samples.batch(cfg.batch, cfg.pairs)
+        images, targets = images.to(where), targets.to(where)
         return loss_fn(model(images, targets.small_prior()), targets)
 
     def evaluate(epoch: int) -> tuple[dict, float]:

@@ -61,10 +61,10 @@ def grid_cells(maps: list[torch.Tensor], strides) -> tuple[torch.Tensor, torch.T
     cells, stride_list = [], []
     for m, s in zip(maps, strides, strict=True):
         h, w = m.shape[2:]
-        yy, xx = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32),
-                                indexing="ij")
+        yy, xx = torch.meshgrid(torch.arange(h, dtype=torch.float32, device=m.device),
+                                torch.arange(w, dtype=torch.float32, device=m.device), indexing="ij")
         cells.append(torch.stack([xx, yy], -1).reshape(-1, 2))
-        stride_list.append(torch.full((h * w, 1), float(s)))
+        stride_list.append(torch.full((h * w, 1), float(s), device=m.device))
     return torch.cat(cells), torch.cat(stride_list)
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from binpick.detector.training_limits import TRAINING_LIMITS
-from binpick.experiments.cli_options import Number, add_resume, add_seed, bool_or_number, out_path, pairs
+from binpick.experiments.cli_options import Number, add_device, add_resume, add_seed, bool_or_number, out_path, pairs
 from binpick.sim.errors import ConfigError
 
 NAME = "train"
-HELP = "train a detector on binpick datasets (CPU, checkpoints, --resume)"
+HELP = "train a detector on binpick datasets (CPU or --device cuda, checkpoints, --resume)"
 
 
 def _limit(name: str) -> Number:
@@ -43,6 +43,7 @@ def add_arguments(p) -> None:
                    help="YOLO family: start from this weights file (fine-tuning; its classes must cover the data's)")
     p.add_argument("--iters", type=_limit("iters"), default=None, help="batches per epoch (default: one pass)")
     add_seed(p, "training seed")
+    add_device(p)
     add_resume(p, "training run")
 
 
@@ -72,7 +73,7 @@ def run(args) -> int:
         trainer = train
     for root in args.data:
         dataset.read_splits(root)
-    report = trainer(cfg, resume=args.resume, progress=not args.no_progress)
+    report = trainer(cfg, resume=args.resume, progress=not args.no_progress, device=args.device)
     last = report["history"][-1] if report["history"] else {}
     if args.model == "msgd":
         print(f"{report['epochs_run']} epochs; last held-out Cornell accuracy "
