@@ -24,11 +24,11 @@ import numpy as np
 from binpick.controllers.start_pose import make_scene
 from binpick.detector import dataset
 from binpick.experiments.limits import MAX_FRAMES, MAX_SEQUENCE_LENGTH
-from binpick.experiments.results import check_count, check_seed, claimed, run_lock
+from binpick.experiments.results import check_count, check_seed, claimed
 from binpick.experiments.workers import LOCAL, Backend, parallel
 from binpick.sim.config import SceneConfig, scene_key
 from binpick.sim.errors import ConfigError, SimulationInvalid
-from binpick.sim.files import append_row, write_fault, write_json_atomic
+from binpick.sim.files import append_row, run_lock, write_fault, write_json_atomic
 from binpick.sim.labels import ground_truth
 from binpick.sim.physics import step_physics
 

@@ -4,10 +4,8 @@ row in flight; the file helpers are sim/files.py), and run records shipped under
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import gzip
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -40,43 +38,6 @@ def spec_file(text: str, shipped_in: Path, what: str) -> Path:
         raise ConfigError(f"{what} {text!r}: no such file and no shipped spec of that name; shipped: "
                           f"{', '.join(names)} (or give a path to a .toml file)")
     return shipped
-
-
-@contextlib.contextmanager
-def run_lock(out: Path):
-    """Hold out/run.lock (an OS file lock, released when the process ends however it ends) while a run
-    writes into `out`; a second run on the same folder is refused with the first one's pid.  The lock file
-    goes when the run ends (so does `out` itself where the run made it and left it empty: a refused run
-    leaves nothing behind); a lock file left by a killed run is stale and harmless: nothing holds it."""
-    made = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "run.lock"
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            os.close(fd)
-            raise RunFolderError(f"{out} is in use by another binpick run (pid {holder}); wait for it to end or use "
-                                 "another --out folder") from None
-        try:
-            if os.stat(path).st_ino == os.fstat(fd).st_ino:
-                break
-        except FileNotFoundError:
-            pass
-        os.close(fd)  # the run before removed this file while we opened it: lock the one that is there now
-    try:
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield
-    finally:
-        with contextlib.suppress(OSError):
-            path.unlink()
-        os.close(fd)
-        if made:
-            with contextlib.suppress(OSError):
-                out.rmdir()  # only where empty
 
 
 def trial_rows(path: Path) -> list[dict]:

@@ -204,7 +204,7 @@ def run_rounds(spec: RoundSpec, rounds: int, out: Path, workers: int = 1, resume
     results.check_count(workers, "--workers", 1, MAX_WORKERS)
     backend.start(workers)
     path = out / "rounds.jsonl"
-    with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "rounds run",
+    with files.run_lock(out), results.claimed(out, spec.to_dict(), resume, "rounds run",
                                                 lambda: path.exists() and path.stat().st_size > 0), \
             files.write_fault(spec.scene_config.fault.enospc):
         proposer = make_proposer(spec.proposer, **spec.proposer_args)

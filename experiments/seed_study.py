@@ -45,7 +45,7 @@ def run_study(spec: SeedStudySpec, out: Path, workers: int = 1, resume: bool = F
     for root in (*spec.data, *spec.tests):
         dataset.read_splits(Path(root))
     jobs = [(spec.to_dict(), str(out), v.name, seed, device) for v in spec.variants for seed in spec.seeds]
-    with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "seed study",
+    with files.run_lock(out), results.claimed(out, spec.to_dict(), resume, "seed study",
                                                 lambda: (out / "train").exists()):
         todo = [j for j in jobs if not _job_done(spec, out, _variant(spec, j[2]), j[3])]
         bar = None

@@ -148,7 +148,7 @@ def run_soak(out: Path, trials: int, seed: int = 0, fault_rate: float = 0.01, ki
     config = {"soak_trials": trials, "seed": seed, "fault_rate": fault_rate, "kill_rate": kill_rate,
               "scenes": list(scene_ids)}
     events = out / "events.jsonl"
-    with results.run_lock(out), results.claimed(out, config, resume, "soak", events.exists):
+    with files.run_lock(out), results.claimed(out, config, resume, "soak", events.exists):
         specs = soak_specs(trials, seed, fault_rate, tuple(scene_ids))
         segment = sum(1 for e in files.read_rows(events) if e.get("kind") == "segment")
         for spec, n in specs:

@@ -34,7 +34,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int = 1, resume: bool = False
     backend.start(workers)
     cells = spec.cells(out)
     cell_dirs = [d for *_, d in cells]
-    with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "sweep",
+    with files.run_lock(out), results.claimed(out, spec.to_dict(), resume, "sweep",
                                                 lambda: any((d / "attempts.jsonl").exists() for d in cell_dirs)):
         bar = None
         if progress:

@@ -201,7 +201,7 @@ def run_trials(spec: TrialSpec, trials: int, out: Path, workers: int = 1, resume
     results.check_count(video, "--video", 0, trials)
     backend.start(workers)
     rows = out / "attempts.jsonl"
-    with results.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
+    with files.run_lock(out), results.claimed(out, spec.to_dict(), resume, "trial run",
                                                 lambda: rows.exists() and rows.stat().st_size > 0), \
             files.write_fault(spec.scene_config.fault.enospc):
         return _run_locked(spec, trials, out, workers, progress, video, on_row, backend)

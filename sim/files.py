@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import json
 import os
 from pathlib import Path
 
-from binpick.sim.errors import ConfigError, FileFormatError
+from binpick.sim.errors import ConfigError, FileFormatError, RunFolderError
 
 try:
     import tomllib
@@ -154,3 +155,40 @@ def cache_dir(kind: str) -> Path:
     root = os.environ.get("BINPICK_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME")
                                                            or os.path.expanduser("~/.cache"), "binpick")
     return Path(root) / kind
+
+
+@contextlib.contextmanager
+def run_lock(out: Path):
+    """Hold out/run.lock (an OS file lock, released when the process ends however it ends) while a run
+    writes into `out`; a second run on the same folder is refused with the first one's pid.  The lock file
+    goes when the run ends (so does `out` itself where the run made it and left it empty: a refused run
+    leaves nothing behind); a lock file left by a killed run is stale and harmless: nothing holds it."""
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "run.lock"
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise RunFolderError(f"{out} is in use by another binpick run (pid {holder}); wait for it to end or use "
+                                 "another --out folder") from None
+        try:
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)  # the run before removed this file while we opened it: lock the one that is there now
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        os.close(fd)
+        if made:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only where empty

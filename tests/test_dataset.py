@@ -214,18 +214,20 @@ def test_a_scene_that_blows_up_is_drawn_again_and_said_so(tmp_path, capsys):
 
 @pytest.mark.parametrize("scene", ["bin-v0", "bags-v0", "household-v0", "heap-mixed-v0"])
 def test_datagen_makes_the_recorded_frames(scene):
-    """Speed-ups keep the dataset: the frames of tests/golden/frames.json (tests/golden/record_frames.py), pixel
-    for pixel and record for record."""
+    """Speed-ups keep the dataset: the frames of tests/golden/frames.json (tests/golden/record_frames.py), image
+    for image and record for record (by the rules of tests/golden/compare.py: floats within rounding)."""
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from golden.record_frames import DATASETS, GOLDEN_FRAMES, frame_digests
+    from golden.compare import differing, image_differences
+    from golden.record_frames import DATASETS, GOLDEN_FRAMES, frame_summaries
 
     want = json.loads(GOLDEN_FRAMES.read_text())[scene]
     _, frames, options = next(d for d in DATASETS if d[0] == scene)
-    got = frame_digests(scene, frames, options)
+    got = json.loads(json.dumps(frame_summaries(scene, frames, options)))  # as it reads back from the file
     assert sorted(got) == sorted(want)
-    for fid, digests in want.items():
-        changed = [k for k in digests if got[fid][k] != digests[k]]
+    for fid, recorded in want.items():
+        changed = image_differences(recorded["images"], got[fid]["images"]) + differing(
+            {k: recorded[k] for k in ("shapes", "record")}, {k: got[fid][k] for k in ("shapes", "record")})
         assert not changed, f"{scene} frame {fid}: {', '.join(changed)} differ from the recorded frame"

@@ -81,11 +81,11 @@ def test_rows_hold_every_draw_and_report_breaks_a_run_down_by_light(tmp_path, ca
 
 
 def test_a_second_run_on_the_same_folder_is_refused_and_rows_count_once(tmp_path):
-    from binpick.experiments import results
+    from binpick.sim import files
 
     spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="oracle")
     out = tmp_path / "run"
-    with results.run_lock(out), pytest.raises(ValueError, match=r"in use by another binpick run \(pid \d+\)"):
+    with files.run_lock(out), pytest.raises(ValueError, match=r"in use by another binpick run \(pid \d+\)"):
         run_trials(spec, 1, out, progress=False)
     summary = run_trials(spec, 2, out, progress=False)  # the lock is released: the folder is free again
     rows = (out / "attempts.jsonl").read_text()

@@ -370,3 +370,22 @@ def test_fine_tuning_starts_from_the_shipped_weights_and_checks_they_fit(tmp_pat
                          frames=4, seed=1), household, progress=False)
     with pytest.raises(ValueError, match="detects no"):
         train(dataclasses.replace(cfg, data=(str(household),), out=str(tmp_path / "bad2")), progress=False)
+
+
+def test_a_training_run_folder_trains_in_one_process_at_a_time(tmp_path):
+    """Two trainings of one --out at once would write each other's checkpoints: the second is refused, naming
+    the first's pid, before it reads any data; the device is checked before that."""
+    from binpick.detector.msgd.train import MSGDTrainConfig, train_msgd
+    from binpick.detector.yolo.train import TrainConfig, train
+    from binpick.sim import files
+
+    out = tmp_path / "run"
+    runs = [lambda: train(TrainConfig(model="yolov8-n", data="no-data", out=str(out)), progress=False),
+            lambda: train_msgd(MSGDTrainConfig(data="no-data", out=str(out)), progress=False)]
+    with files.run_lock(out):
+        for run in runs:
+            with pytest.raises(ValueError, match=r"in use by another binpick run \(pid \d+\)"):
+                run()
+    with pytest.raises(ValueError, match="--device must be cpu, cuda or cuda:N, got 'gpu'"):
+        train(TrainConfig(model="yolov8-n", data="no-data", out=str(out)), progress=False, device="gpu")
+    assert not out.exists()  # nothing was left behind

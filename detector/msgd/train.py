@@ -29,7 +29,7 @@ from binpick.detector.training_limits import check_training_options
 from binpick.detector.training_run import fit, training_device
 from binpick.detector.weights_file import save_weights
 from binpick.sim.errors import ConfigError
-from binpick.sim.files import write_json_atomic
+from binpick.sim.files import run_lock, write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -89,8 +89,13 @@ def cornell_on(model: MSGD, frames: list[tuple[Path, str]]) -> dict:
 
 def train_msgd(cfg: MSGDTrainConfig, resume: bool = False, progress: bool = True, device: str = "cpu") -> dict:
     """Train (or continue) the run cfg.out on `device` (cpu, cuda, cuda:N; as detector.yolo.train.train)."""
-    out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     where = training_device(device)
+    with run_lock(Path(cfg.out)):  # one process trains a run folder at a time
+        return _train_msgd(cfg, resume, progress, where)
+
+
+def _train_msgd(cfg: MSGDTrainConfig, resume: bool, progress: bool, where: torch.device) -> dict:
+    out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     model_cfg = cfg.model_config()

@@ -24,7 +24,7 @@ from binpick.detector.yolo.loss import DetectionLoss
 from binpick.detector.yolo.model import Detector
 from binpick.detector.yolo.yolox import YOLOXLoss
 from binpick.sim.errors import ConfigError
-from binpick.sim.files import read_json, write_json_atomic
+from binpick.sim.files import read_json, run_lock, write_json_atomic
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -133,8 +133,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True, device:
     """Train (or with `resume`, continue) the run cfg.out on `device` (training_run.training_device: cpu, cuda,
     cuda:N; not part of the config, so a run may continue on another device).  Returns epochs_run, best_fitness,
     history and the best weights' path."""
-    out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     where = training_device(device)
+    with run_lock(Path(cfg.out)):  # one process trains a run folder at a time
+        return _train(cfg, resume, progress, where)
+
+
+def _train(cfg: TrainConfig, resume: bool, progress: bool, where: torch.device) -> dict:
+    out, roots = Path(cfg.out), [Path(d) for d in cfg.data]
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     class_ids = dataset_class_ids(roots)
