@@ -310,8 +310,11 @@ def test_onnx_backend_matches_torch_and_detects_alike():
     image = (np.random.default_rng(0).random((64, 96, 3)) * 255).astype(np.uint8)
     plain = Detector(ModelConfig(variant="yolov8-p2", num_classes=2, class_ids=(4, 7))).eval()  # no reliability gate
     a, b = detect(plain, image, conf=0.0), detect(OnnxDetector(plain, threads=1), image, conf=0.0)
-    assert len(a.scores) and np.allclose(a.scores, b.scores, atol=1e-3)
-    assert set(a.classes) <= {4, 7}  # global class ids, not output indices
+    # An untrained network's scores tie to 1e-10 but for the best: which of the tied boxes NMS keeps follows the
+    # last digits, which differ between torch and ONNX Runtime (and between CPUs).  The best box is the same.
+    assert len(a.scores) and len(b.scores) and abs(a.scores[0] - b.scores[0]) < 1e-5 and a.scores[0] > 2 * a.scores[1]
+    assert np.allclose(a.boxes[0], b.boxes[0], atol=1e-2) and a.classes[0] == b.classes[0]
+    assert set(a.classes) <= {4, 7} and set(b.classes) <= {4, 7}  # global class ids, not output indices
     with pytest.raises(ValueError, match="multiples of 32"):
         ort(torch.rand(1, 3, 50, 64))
     with pytest.raises(ValueError, match="valid: torch, onnx"):
