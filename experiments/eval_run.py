@@ -55,7 +55,8 @@ def _ground_truth(root: Path, split: str, ids: list[str]) -> tuple[dict, dict, d
 class _Collected:
     """What the frames of a split gave: detections (every box above the detector's floor), detections at the
     proposer's own threshold, latencies ms, the top candidate's rectangle and the labeled rectangles of every
-    frame, centre errors px / mm of matched boxes, example pictures, and whether any candidate had a box."""
+    frame, centre errors px / mm of matched boxes (and px by the matched part's type), example pictures, and
+    whether any candidate had a box."""
 
     detections: list = field(default_factory=list)
     at_threshold: list = field(default_factory=list)
@@ -64,6 +65,7 @@ class _Collected:
     gt_rects: list = field(default_factory=list)
     err_px: list = field(default_factory=list)
     err_mm: list = field(default_factory=list)
+    err_px_by_type: dict = field(default_factory=dict)
     examples: list = field(default_factory=list)
     boxed: bool = False
 
@@ -96,6 +98,8 @@ def evaluate(proposer_name: str, root: Path, split: str, out: Path, proposer_arg
         center_error_px=float(np.mean(c.err_px)) if c.err_px else None,
         center_error_px_median=float(np.median(c.err_px)) if c.err_px else None,
         center_error_mm=float(np.mean(c.err_mm)) if c.err_mm else None,
+        center_error_px_by_type={t: {"mean": float(np.mean(e)), "median": float(np.median(e)), "matched": len(e)}
+                                 for t, e in sorted(c.err_px_by_type.items())},
         latency_ms=float(lat.mean()), latency_ms_p95=float(np.percentile(lat, 95)),
     )
     net = getattr(proposer, "net", None)
@@ -139,6 +143,7 @@ def _collect(proposer, root: Path, ids: list[str], image_of: dict, rects_of: dic
                 if match is not None and evaluation.box_iou(cand.box, match.box) >= 0.5:
                     e = float(np.hypot(cand.u - match.center_uv[0], cand.v - match.center_uv[1]))
                     c.err_px.append(e)
+                    c.err_px_by_type.setdefault(match.type_name, []).append(e)
                     c.err_mm.append(1000 * e * match.center_depth / frame.K[0, 0])
         if hasattr(proposer, "detect"):  # every box above the floor, before any grasp stage: mAP as the field takes it
             c.boxed = True  # a detector has AP even where nothing it proposes clears its own threshold
@@ -187,6 +192,10 @@ def format_metrics(m: dict) -> str:
         lines += [f"| network params / GFLOPs | {n['params'] / 1e6:.2f} M / {n['gflops']:.2f} |",
                   f"| network latency ms, batch 1, median of 100 ({n['threads']} threads) | "
                   f"{n['latency_ms_median']:.1f} |"]
+    if m.get("center_error_px_by_type"):
+        lines += ["", "| part type | matched proposals | center error px (mean / median) |", "|---|---|---|"]
+        lines += [f"| {t} | {e['matched']} | {e['mean']:.2f} / {e['median']:.2f} |"
+                  for t, e in m["center_error_px_by_type"].items()]
     lines += ["", "| size bin (px) | count | AP50 | AP50-95 |", "|---|---|---|---|"]
     lines += [f"| {k} | {v['count']} | {_f(v['ap50'])} | {_f(v['ap50_95'])} |" for k, v in m["ap_by_size"].items()]
     return "\n".join(lines) + "\n"

@@ -160,7 +160,13 @@ def test_stats_and_report(tiny, tmp_path):
     assert (tmp_path / "st" / "dataset_stats.png").stat().st_size > 1000
     from binpick.experiments.eval_run import evaluate
 
-    evaluate("classical", root, "train", tmp_path / "ev")
+    m = evaluate("classical", root, "train", tmp_path / "ev")
+    by_type = m["center_error_px_by_type"]  # the centre error split by the matched part's type adds up to the whole
+    matched = sum(e["matched"] for e in by_type.values())
+    types = {lab.type_name for fid in dataset.split_ids(root, "train") for lab in dataset.load_frame(root, fid).labels}
+    assert matched and set(by_type) <= types
+    assert sum(e["mean"] * e["matched"] for e in by_type.values()) / matched == pytest.approx(m["center_error_px"])
+    assert "| part type | matched proposals |" in (tmp_path / "ev" / "metrics.md").read_text()
     text = write_report([tmp_path / "ev"], tmp_path / "rep")
     assert "classical" in text and (tmp_path / "rep" / "pareto.png").exists()
     with pytest.raises(ValueError, match="holds no trial run"):
