@@ -12,6 +12,7 @@ from binpick.detector.msgd.anchors import anchor_groups
 from binpick.detector.msgd.data import network_input
 from binpick.detector.msgd.loss import decode
 from binpick.detector.msgd.model import MSGD, flatten
+from binpick.detector.yolo.infer import run_network
 from binpick.sim.errors import ConfigError
 
 
@@ -39,8 +40,7 @@ def predict(model: MSGD, rgb: np.ndarray, depth: np.ndarray | None, top: int = 1
     x = np.zeros((4 if cfg.rgbd else 3, Hp, Wp), np.float32)
     x[:, :H, :W] = network_input(rgb, depth if cfg.rgbd else None)
     model.eval()
-    device = next(model.parameters()).device  # a network in training may be on a GPU
-    maps = [m.cpu() for m in model(torch.from_numpy(x)[None].to(device))]
+    maps = run_network(model, torch.from_numpy(x)[None])  # on the CPU, from a network in training on a GPU too
     groups = anchor_groups([m.shape[2:] for m in maps], (Hp, Wp), cfg)
     bg, grasp, reg = flatten(maps, cfg)
     scores = grasp[0].sigmoid()

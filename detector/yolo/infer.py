@@ -54,7 +54,7 @@ def network_input(image_rgb: np.ndarray) -> torch.Tensor:
     return x
 
 
-def _run(model, x: torch.Tensor) -> list[torch.Tensor]:
+def run_network(model, x: torch.Tensor) -> list[torch.Tensor]:
     """The network's maps of x, on the CPU: a torch model runs on its parameters' device (a network in training on
     a GPU), anything else (an ONNX Runtime session) as it is."""
     device = next(model.parameters()).device if isinstance(model, torch.nn.Module) else None
@@ -72,7 +72,7 @@ def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: floa
     x = network_input(image_rgb)
     H, W = image_rgb.shape[:2]
     model.eval()
-    maps = _run(model, x)
+    maps = run_network(model, x)
     boxes, class_scores, strides, aux = predictions(maps, model.cfg)
     boxes = boxes[0]
     scores, classes = class_scores[0].max(-1)

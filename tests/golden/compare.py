@@ -12,7 +12,7 @@ import numpy as np
 
 REL, ABS = 1e-4, 1e-9  # floats: relative, and absolute near 0
 EDGE_COUNTS = {"full_px", "visible_px"}  # a part's pixels: within max(EDGE_PX, EDGE_SHARE of the count)
-EDGE_SHARES = {"visibility": 0.02, "area_ratio": 0.02}  # ratios of such counts: within this share (relative)
+EDGE_RATIOS = {"visibility", "area_ratio"}  # ratios of such counts: within EDGE_SHARE of the value
 EDGE_BOXES = {"box"}  # a part's pixel box: each side within EDGE_PX
 EDGE_PX, EDGE_SHARE = 3, 0.02
 BLOCKS = (12, 16)  # an image's summary: the mean of each of 12 x 16 blocks
@@ -20,6 +20,11 @@ RGB_LEVELS = 1.5  # a block's mean colour, levels of 255
 DEPTH_MM = 0.5  # a block's mean depth over pixels with depth (a dataset's depth image: uint16 mm)
 DEPTH_LOST = 0.01  # a block's share of pixels without depth
 MASK_COVER = 0.01  # a block's share of pixels with a part
+
+
+def _edge_count_close(want: float, got: float) -> bool:
+    """Two counts of a part's pixels within what its edge may move."""
+    return abs(want - got) <= max(EDGE_PX, EDGE_SHARE * abs(want))
 
 
 def differing(want, got, path: str = "") -> list[str]:
@@ -37,9 +42,9 @@ def differing(want, got, path: str = "") -> list[str]:
     if not numbers:
         return [] if want == got else [path]
     if key in EDGE_COUNTS:
-        return [] if abs(want - got) <= max(EDGE_PX, EDGE_SHARE * abs(want)) else [path]
-    if key in EDGE_SHARES:
-        return [] if abs(want - got) <= EDGE_SHARES[key] * max(abs(want), abs(got), 1e-12) else [path]
+        return [] if _edge_count_close(want, got) else [path]
+    if key in EDGE_RATIOS:
+        return [] if abs(want - got) <= EDGE_SHARE * max(abs(want), abs(got), 1e-12) else [path]
     if isinstance(want, int) and isinstance(got, int):
         return [] if want == got else [path]
     return [] if abs(want - got) <= max(REL * max(abs(want), abs(got)), ABS) else [path]
@@ -49,16 +54,14 @@ def block_means(values: np.ndarray, valid: np.ndarray | None = None) -> np.ndarr
     """(12, 16, ...) the mean of each block of an (H, W, ...) image, over its `valid` pixels where given (NaN
     where a block has none)."""
     H, W = values.shape[:2]
+    valid = np.ones((H, W), bool) if valid is None else valid
     rows, cols = np.array_split(np.arange(H), BLOCKS[0]), np.array_split(np.arange(W), BLOCKS[1])
     out = np.full(BLOCKS + values.shape[2:], np.nan)
     for i, r in enumerate(rows):
         for j, c in enumerate(cols):
-            block = values[r[0]:r[-1] + 1, c[0]:c[-1] + 1].astype(float)
-            keep = None if valid is None else valid[r[0]:r[-1] + 1, c[0]:c[-1] + 1]
-            if keep is None:
-                out[i, j] = block.reshape(-1, *values.shape[2:]).mean(axis=0)
-            elif keep.any():
-                out[i, j] = block[keep].mean(axis=0)
+            block = (slice(r[0], r[-1] + 1), slice(c[0], c[-1] + 1))
+            if valid[block].any():
+                out[i, j] = values[block][valid[block]].astype(float).mean(axis=0)
     return out
 
 
@@ -77,13 +80,13 @@ def image_summary(rgb: np.ndarray, depth_mm: np.ndarray, masks: np.ndarray) -> d
 
 def image_differences(want: dict, got: dict) -> list[str]:
     """The parts of image_summary(...) that differ beyond the rules above."""
-    out = []
-    for name, tol in (("rgb", RGB_LEVELS), ("depth", DEPTH_MM), ("depth_lost", DEPTH_LOST)):
-        if np.abs(np.asarray(want[name]) - np.asarray(got[name])).max() > tol:
-            out.append(name)
-    cover = np.abs(np.asarray(want["mask_cover"]) - np.asarray(got["mask_cover"])).max() > MASK_COVER
-    if cover or set(want["mask_counts"]) != set(got["mask_counts"]) or any(
-            abs(want["mask_counts"][k] - got["mask_counts"][k]) > max(EDGE_PX, EDGE_SHARE * want["mask_counts"][k])
-            for k in want["mask_counts"]):
+    def apart(name: str, tol: float) -> bool:
+        return np.abs(np.asarray(want[name]) - np.asarray(got[name])).max() > tol
+
+    out = [name for name, tol in (("rgb", RGB_LEVELS), ("depth", DEPTH_MM), ("depth_lost", DEPTH_LOST))
+           if apart(name, tol)]
+    counts, counts_now = want["mask_counts"], got["mask_counts"]
+    if apart("mask_cover", MASK_COVER) or set(counts) != set(counts_now) or not all(
+            _edge_count_close(counts[k], counts_now[k]) for k in counts):
         out.append("masks")
     return out
