@@ -144,6 +144,8 @@ NAME_CASES = {
                                "--soe-set", "fusion=maybe"], "expects true, false or a number"),
     "soe switch on plain yolo": (["train", "--model", "yolov8-n", "--data", "{ds}", "--out", "{tmp}/o",
                                   "--soe-set", "fusion=false"], "belong to the soe-yolov8 variant"),
+    "negative S0 loss weight": (["train", "--model", "soe-yolov8-n", "--data", "{ds}", "--out", "{tmp}/o",
+                                 "--soe-set", "lambda_grasp=-1"], "must be finite and >= 0"),
     "unknown soe switch": (["train", "--model", "soe-yolov8-n", "--data", "{ds}", "--out", "{tmp}/o", "--soe-set",
                             "p3=false"], "valid: boundary_attention"),
     "unknown msgd option": (["train", "--model", "msgd", "--data", "{ds}", "--out", "{tmp}/o", "--msgd-set",

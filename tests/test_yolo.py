@@ -6,7 +6,7 @@ import torch
 
 from binpick.detector.weights_file import load_weights, save_weights
 from binpick.detector.yolo.assigner import TaskAlignedAssigner
-from binpick.detector.yolo.config import ModelConfig
+from binpick.detector.yolo.config import ModelConfig, SOEConfig
 from binpick.detector.yolo.infer import detect, nms
 from binpick.detector.yolo.loss import DetectionLoss, Targets
 from binpick.detector.yolo.model import Detector, anchor_points, count_parameters
@@ -115,8 +115,6 @@ def test_weights_round_trip_and_bad_files(tmp_path):
 
 
 def test_soe_variant_trains_with_grasp_targets():
-    from binpick.detector.yolo.config import SOEConfig
-
     torch.manual_seed(0)
     cfg = ModelConfig(variant="soe-yolov8")
     assert cfg.soe == SOEConfig() and cfg.strides == (4, 8, 16, 32)
@@ -144,13 +142,40 @@ def test_soe_variant_trains_with_grasp_targets():
     assert np.all(d.reliability >= cfg.soe.min_boundary_reliability)
 
 
+def test_each_s0_lambda_weighs_its_own_loss_term():
+    """S0's eq. 12: the total is YOLOv8's terms plus lambda_2 L_bd + lambda_3 L_grasp + lambda_4 L_cons, and lambda_1
+    weighs small objects in the box terms; changing one lambda moves the total by its own term only."""
+    torch.manual_seed(0)
+    cfg = ModelConfig(variant="soe-yolov8")
+    model = Detector(cfg)
+    t = Targets(labels=torch.tensor([[0, 1]]), boxes=torch.tensor([[[10.0, 10, 40, 30], [50, 50, 85, 85]]]),
+                valid=torch.tensor([[True, True]]), centers=torch.tensor([[[22.0, 20], [67, 68]]]),
+                small=torch.tensor([[1.0, 0.0]]), instance=torch.tensor([[0, 1]]))
+    x = torch.rand(1, 3, 96, 96)
+    with torch.no_grad():
+        maps = model(x, t.small_prior())
+
+    def loss(**lambdas):
+        c = dataclasses.replace(cfg, soe=dataclasses.replace(cfg.soe, **lambdas))
+        total, parts = DetectionLoss(c)(maps, t)
+        return float(total), parts
+
+    base, parts = loss()
+    assert parts["grasp"] > 0 and parts["bd"] > 0
+    for name, part, default in (("lambda_grasp", "grasp", 1.0), ("lambda_bd", "bd", 0.5)):
+        moved, _ = loss(**{name: default + 2.0})
+        assert moved - base == pytest.approx(2.0 * parts[part] * x.shape[0], rel=1e-4)  # total is times the batch
+    heavier, parts_small = loss(lambda_small=3.0)
+    assert parts_small["box"] > parts["box"] and heavier > base
+    with pytest.raises(ValueError, match="lambda_small/bd/grasp/cons must be finite and >= 0"):
+        SOEConfig(lambda_grasp=-1.0)
+
+
 MODULE_SWITCHES = ["p2", "fusion", "boundary_attention", "scale_calibration", "reliability_head", "grasp_refinement"]
 
 
 @pytest.mark.parametrize("switch", MODULE_SWITCHES)
 def test_each_ablation_switch_removes_its_module(switch):
-    from binpick.detector.yolo.config import SOEConfig
-
     full = Detector(ModelConfig(variant="soe-yolov8"))
     off = {switch: False, **({"scale_aware_assign": False} if switch == "reliability_head" else {})}
     ablated = Detector(ModelConfig(variant="soe-yolov8", soe=SOEConfig(**off)))
@@ -322,7 +347,6 @@ def test_onnx_backend_matches_torch_and_detects_alike():
 
 
 def test_report_puts_ablated_models_beside_the_full_one(tmp_path):
-    from binpick.detector.yolo.config import SOEConfig
     from binpick.experiments.datagen import DatagenSpec, generate
     from binpick.experiments.eval_run import evaluate
     from binpick.experiments.report import write_report

@@ -39,7 +39,8 @@ def predict(model: MSGD, rgb: np.ndarray, depth: np.ndarray | None, top: int = 1
     Hp, Wp = -(-H // 32) * 32, -(-W // 32) * 32
     x = np.zeros((4 if cfg.rgbd else 3, Hp, Wp), np.float32)
     x[:, :H, :W] = network_input(rgb, depth if cfg.rgbd else None)
-    model.eval()
+    if model.training:  # a network validated in training (eval() walks every module)
+        model.eval()
     maps = run_network(model, torch.from_numpy(x)[None])  # on the CPU, from a network in training on a GPU too
     groups = anchor_groups([m.shape[2:] for m in maps], (Hp, Wp), cfg)
     bg, grasp, reg = flatten(maps, cfg)

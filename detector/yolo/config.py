@@ -27,6 +27,8 @@ class SOEConfig:
         weight (1 + lambda_1 z) of the box terms (L_small).
     consistency: L_cons (eq. 13) on consecutive frames, where the training data has sequences.
     kappa: 1/px, the motion relaxation exp(-kappa |m_t|) of L_cons.
+    lambda_small, lambda_bd, lambda_grasp, lambda_cons: lambda_1-4 of S0's loss (eq. 12), the weights of L_small,
+        L_bd, L_grasp and L_cons (S0 gives no values; training only: a network reads none of them).
     """
 
     p2: bool = True
@@ -42,13 +44,19 @@ class SOEConfig:
     nu: float = 0.30
     kappa: float = 0.05
     min_boundary_reliability: float = 0.42
+    lambda_small: float = 1.0
+    lambda_bd: float = 0.5
+    lambda_grasp: float = 1.0
+    lambda_cons: float = 0.5
 
     def __post_init__(self) -> None:
         if self.scale_aware_assign and not self.reliability_head:
             raise ConfigError("scale_aware_assign reads the boundary reliability: it needs reliability_head")
-        if not (0 <= self.lambda_b and 0 <= self.mu and 0 <= self.nu and 0 <= self.kappa
-                and 0 <= self.min_boundary_reliability < 1):
-            raise ConfigError("lambda_b, mu, nu and kappa must be >= 0 and min_boundary_reliability in [0, 1)")
+        weights = (self.lambda_b, self.mu, self.nu, self.kappa, self.lambda_small, self.lambda_bd, self.lambda_grasp,
+                   self.lambda_cons)
+        if not (all(0 <= w < float("inf") for w in weights) and 0 <= self.min_boundary_reliability < 1):
+            raise ConfigError("lambda_b, mu, nu, kappa and lambda_small/bd/grasp/cons must be finite and >= 0, "
+                              "min_boundary_reliability in [0, 1)")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -71,7 +71,8 @@ def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: floa
     Runtime session).  min_reliability: S0's rejection of weak boundaries (default: the model config's 0.42)."""
     x = network_input(image_rgb)
     H, W = image_rgb.shape[:2]
-    model.eval()
+    if getattr(model, "training", False):  # a network validated in training; eval() walks every module (~4 ms)
+        model.eval()
     maps = run_network(model, x)
     boxes, class_scores, strides, aux = predictions(maps, model.cfg)
     boxes = boxes[0]

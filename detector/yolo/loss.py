@@ -27,13 +27,11 @@ from binpick.detector.yolo.model import anchor_points, decode_boxes, flatten, sp
 
 @dataclass(frozen=True)
 class LossGains:
+    """YOLOv8's gains; S0's lambda_1-4 are the model's (SOEConfig.lambda_small, _bd, _grasp, _cons)."""
+
     box: float = 7.5
     cls: float = 0.5
     dfl: float = 1.5
-    small: float = 1.0  # lambda_1
-    boundary: float = 0.5  # lambda_2
-    grasp: float = 1.0  # lambda_3
-    consistency: float = 0.5  # lambda_4
 
 
 @dataclass(frozen=True)
@@ -89,7 +87,7 @@ class DetectionLoss:
             centres = centres.detach() + correction * strides  # the correction learns; the box keeps its own loss
         if fg.any():
             weight = a.scores.sum(-1)[fg]
-            weight_box = weight * (1.0 + g.small * small.gather(1, a.gt_index)[fg]) if scale_aware else weight
+            weight_box = weight * (1.0 + soe.lambda_small * small.gather(1, a.gt_index)[fg]) if scale_aware else weight
             overlap = ciou(pred_boxes[fg], a.boxes[fg])
             loss_box = ((1.0 - overlap) * weight_box).sum() / norm
             s = strides.expand(fg.shape[0], -1, -1)[fg]
@@ -111,8 +109,9 @@ class DetectionLoss:
                 loss_grasp = ((centres[fg] - target_c).abs().sum(-1) / s[:, 0] * weight).sum() / norm
             if soe is not None and soe.consistency and t.pairs is not None and len(t.pairs):
                 loss_cons = self._consistency(torch.cat([pred_boxes, centres], -1), a, t, soe.kappa)
-        total = (g.box * loss_box + g.cls * loss_cls + g.dfl * loss_dfl + g.boundary * loss_bd
-                 + g.grasp * loss_grasp + g.consistency * loss_cons)
+        total = g.box * loss_box + g.cls * loss_cls + g.dfl * loss_dfl
+        if soe is not None:
+            total = total + soe.lambda_bd * loss_bd + soe.lambda_grasp * loss_grasp + soe.lambda_cons * loss_cons
         parts = {"box": loss_box, "cls": loss_cls, "dfl": loss_dfl}
         if reliability is not None:
             parts["bd"] = loss_bd
