@@ -61,10 +61,9 @@ def centre_errors(model, roots: list[Path], frames: int) -> dict:
                 "matched": len(v)} for t, v in sorted(found.items())}
 
 
-def probe(weights: str, lambda3: float, iters: int, lr: float, frames: int, seed: int) -> dict:
+def probe(weights: str, roots: list[Path], lambda3: float, iters: int, lr: float, frames: int, seed: int) -> dict:
     torch.manual_seed(seed)
     net = load_weights(Path(weights))
-    roots = [Path(d) for d in DATA]
     samples = DetectionSamples(roots, "train", net.cfg.class_ids, crop=320, mosaic=0.5, seed=seed)
     loss_fn = DetectionLoss(dataclasses.replace(net.cfg, soe=dataclasses.replace(net.cfg.soe, lambda_grasp=lambda3)))
     opt = torch.optim.SGD(net.parameters(), lr=lr, momentum=0.937, nesterov=True)
@@ -85,22 +84,23 @@ def probe(weights: str, lambda3: float, iters: int, lr: float, frames: int, seed
 
 
 def table(rows: list[dict], before: dict) -> str:
-    types = sorted(before["centre_error_px"])
-    head = ["lambda_3", "L_grasp (last 40 batches)", "val mAP50", "val mAP50-95",
-            *[f"{t}: learned / box centre px" for t in types]]
+    """One row per part type: px from the labelled grasp centre of the box centre and of the learned centre, at
+    the start and after fine-tuning at each lambda_3; then L_grasp and the validation mAPs."""
+    head = ["", "box centre, start", "learned, start", *[f"learned, lambda_3 = {r['lambda3']:g}" for r in rows]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in [before, *rows]:
-        e = r["centre_error_px"]
-        cells = [f"{e[t]['learned']:.2f} / {e[t]['box']:.2f}" if t in e else "-" for t in types]
-        name = "start (no fine-tuning)" if r is before else f"{r['lambda3']:g}"
-        grasp = "-" if r is before else f"{r['L_grasp_last_40']:.3f}"
-        lines.append(f"| {name} | {grasp} | {r['map50']:.3f} | {r['map50_95']:.3f} | " + " | ".join(cells) + " |")
+    for t, e in before["centre_error_px"].items():
+        cells = [f"{r['centre_error_px'][t]['learned']:.2f}" if t in r["centre_error_px"] else "-" for r in rows]
+        lines.append(f"| {t} ({e['matched']}) | {e['box']:.2f} | {e['learned']:.2f} | " + " | ".join(cells) + " |")
+    lines.append("| L_grasp, last 40 batches | | | " + " | ".join(f"{r['L_grasp_last_40']:.3f}" for r in rows) + " |")
+    for key, name in (("map50", "val mAP50"), ("map50_95", "val mAP50-95")):
+        lines.append(f"| {name} | | {before[key]:.3f} | " + " | ".join(f"{r[key]:.3f}" for r in rows) + " |")
     return "\n".join(lines)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--weights", required=True)
+    ap.add_argument("--data", nargs="+", default=list(DATA), help="datasets: train splits tune, val splits measure")
     ap.add_argument("--lambda3", type=float, nargs="+", default=[1.0, 3.0, 10.0])
     ap.add_argument("--iters", type=int, default=160)
     ap.add_argument("--lr", type=float, default=0.002)
@@ -112,17 +112,18 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = load_weights(Path(args.weights))
-    roots = [Path(d) for d in DATA]
+    roots = [Path(d) for d in args.data]
     before = {"centre_error_px": centre_errors(start, roots, args.frames),
               **{k: v for k, v in validate(start, roots, "val", args.frames).items() if k in ("map50", "map50_95")}}
     rows = []
     for lam in args.lambda3:
-        rows.append(probe(args.weights, lam, args.iters, args.lr, args.frames, args.seed))
+        rows.append(probe(args.weights, roots, lam, args.iters, args.lr, args.frames, args.seed))
         print(f"lambda_3 = {lam:g}: {json.dumps(rows[-1]['centre_error_px'])}", flush=True)
-    (out / "probe.json").write_text(json.dumps({"weights": args.weights, "before": before, "rows": rows}, indent=1))
+    record = {"weights": args.weights, "data": args.data, "before": before, "rows": rows}
+    (out / "probe.json").write_text(json.dumps(record, indent=1))
     (out / "probe.md").write_text(f"# S0's lambda_3 probe\n\n`{args.weights}` fine-tuned {args.iters} batches of 8 "
-                                  f"at lr {args.lr:g} (seed {args.seed}); validation, first {args.frames} frames "
-                                  f"of each dataset\n\n{table(rows, before)}\n")
+                                  f"at lr {args.lr:g} (seed {args.seed}) on {', '.join(args.data)}; validation, "
+                                  f"first {args.frames} frames of each\n\n{table(rows, before)}\n")
     print(table(rows, before))
 
 

@@ -27,9 +27,10 @@ Sources (paths relative to the repository root, each a shipped folder):
   the mean with its t interval.
 
 Verdicts.  A difference (the paper claims a direction): "reproduced" where the interval excludes 0 on the
-paper's side; "not reproduced" where it excludes 0 on the other side, or holds 0 but excludes the paper's
-figure (then the paper's size is ruled out); else "inconclusive", with the trials or seeds that would settle
-the observed difference (80% power, two-sided 5%).  A value: "reproduced" where the interval reaches the
+paper's side (with ", smaller than the paper's" or ", larger" where it excludes the paper's figure too); "not
+reproduced" where it excludes 0 on the other side, or holds 0 but excludes the paper's figure (then the paper's
+size is ruled out); else "inconclusive", with the trials or seeds that would settle the observed difference
+(80% power, two-sided 5%).  A value: "reproduced" where the interval reaches the
 paper's figure (or passes it on the better side), else "not reproduced".  A bound (`bound = "below"` or
 "above": the paper claims the figure is below or above paper_value, e.g. boxes smaller than the truth):
 "reproduced" where the whole interval is on that side, "not reproduced" where it is all on the other,
@@ -229,6 +230,9 @@ def verdict(claim: dict, m: dict) -> str:
     if m.get("difference"):
         claimed_side = sign if paper is None else (1 if paper > 0 else -1)
         if (lo > 0 and claimed_side > 0) or (hi < 0 and claimed_side < 0):
+            if paper is not None and not lo <= paper <= hi:  # the direction holds, the paper's size does not
+                return f"reproduced, {'smaller' if abs(paper) > max(abs(lo), abs(hi)) else 'larger'} than the " \
+                       "paper's (its size is outside the interval)"
             return "reproduced"
         if lo > 0 or hi < 0:
             return "not reproduced (the other way)"

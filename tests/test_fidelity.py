@@ -19,12 +19,16 @@ def _diff(value, lo, hi, **kw):
 
 def test_every_verdict_of_a_difference():
     up = {"paper_value": 0.10}
-    assert verdict(up, _diff(0.05, 0.01, 0.09)) == "reproduced"  # the paper's side, even if smaller
+    assert verdict(up, _diff(0.08, 0.01, 0.12)) == "reproduced"  # the paper's side, its size within
+    assert verdict(up, _diff(0.05, 0.01, 0.09)) == ("reproduced, smaller than the paper's (its size is outside the "
+                                                    "interval)")
+    assert verdict(up, _diff(0.2, 0.15, 0.25)).startswith("reproduced, larger than the paper's")
     assert verdict(up, _diff(-0.05, -0.09, -0.01)) == "not reproduced (the other way)"
     assert verdict(up, _diff(0.01, -0.03, 0.05)).startswith("not reproduced (the paper's size")
     assert verdict(up, _diff(0.04, -0.02, 0.12, settle=450)) == "inconclusive (about 450 trials would settle it)"
     down = {"paper_value": -2.4, "better": "lower"}
-    assert verdict(down, _diff(-1.0, -1.5, -0.5)) == "reproduced"
+    assert verdict(down, _diff(-1.0, -1.5, -0.5)).startswith("reproduced, smaller")
+    assert verdict(down, _diff(-2.0, -2.6, -1.4)) == "reproduced"
     assert verdict({"better": "lower"}, _diff(0.2, 0.1, 0.3)) == "not reproduced (the other way)"  # no paper figure
     assert verdict(up, {"value": 0.05, "ci95": None, "difference": True}) == "no interval"
     assert verdict(up, {"value": None, "ci95": None}) == "not measured yet"
