@@ -8,7 +8,7 @@ A terminal's grasp point is on its sleeve, 14-15 px from its box centre at 640x4
 it brings the first figure well below the second.
 
     python examples/s0_lambda3_probe.py --weights runs/s0-seeds/train/soe-yolov8-n/seed0/best.pt \
-        --lambda3 1 3 10 --iters 160 --out docs/results/s0-lambda3
+        --lambda3 1 3 10 --iters 160 --out docs/results/s0-lambda3/iters160
 
 Writes OUT/probe.json and OUT/probe.md; validation frames only (the test splits stay unseen)."""
 
@@ -32,11 +32,20 @@ from binpick.detector.yolo.train import validate
 DATA = ("data/bin1000", "data/conveyor600", "data/dense600", "data/fixture400")
 
 
+def _area(boxes: np.ndarray) -> np.ndarray:
+    return (boxes[..., 2] - boxes[..., 0]) * (boxes[..., 3] - boxes[..., 1])
+
+
 def _iou(box: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """IoU of one box (4,) with boxes (N, 4), x0, y0, x1, y1 px."""
     lt, rb = np.maximum(box[:2], boxes[:, :2]), np.minimum(box[2:], boxes[:, 2:])
     inter = np.clip(rb - lt, 0, None).prod(-1)
-    area = lambda b: (b[..., 2] - b[..., 0]) * (b[..., 3] - b[..., 1])  # noqa: E731
-    return inter / (area(box) + area(boxes) - inter)
+    return inter / (_area(box) + _area(boxes) - inter)
+
+
+def _maps(model, roots: list[Path], frames: int) -> dict:
+    """mAP50 and mAP50-95 on the first `frames` validation frames of each dataset."""
+    return {k: v for k, v in validate(model, roots, "val", frames).items() if k in ("map50", "map50_95")}
 
 
 def centre_errors(model, roots: list[Path], frames: int) -> dict:
@@ -61,10 +70,13 @@ def centre_errors(model, roots: list[Path], frames: int) -> dict:
                 "matched": len(v)} for t, v in sorted(found.items())}
 
 
-def probe(weights: str, roots: list[Path], lambda3: float, iters: int, lr: float, frames: int, seed: int) -> dict:
+def probe(weights: str, roots: list[Path], lambda3: float, iters: int, lr: float, frames: int, seed: int,
+          crop: int = 320) -> dict:
+    """Fine-tune `weights` for `iters` batches of 8 crops of `crop` px (SGD at `lr`) with L_grasp weighted lambda3,
+    then measure."""
     torch.manual_seed(seed)
     net = load_weights(Path(weights))
-    samples = DetectionSamples(roots, "train", net.cfg.class_ids, crop=320, mosaic=0.5, seed=seed)
+    samples = DetectionSamples(roots, "train", net.cfg.class_ids, crop=crop, mosaic=0.5, seed=seed)
     loss_fn = DetectionLoss(dataclasses.replace(net.cfg, soe=dataclasses.replace(net.cfg.soe, lambda_grasp=lambda3)))
     opt = torch.optim.SGD(net.parameters(), lr=lr, momentum=0.937, nesterov=True)
     grasp = []
@@ -79,8 +91,7 @@ def probe(weights: str, roots: list[Path], lambda3: float, iters: int, lr: float
         grasp.append(parts["grasp"])
     net.eval()
     return {"lambda3": lambda3, "iters": iters, "lr": lr, "L_grasp_last_40": float(np.mean(grasp[-40:])),
-            "centre_error_px": centre_errors(net, roots, frames),
-            **{k: v for k, v in validate(net, roots, "val", frames).items() if k in ("map50", "map50_95")}}
+            "centre_error_px": centre_errors(net, roots, frames), **_maps(net, roots, frames)}
 
 
 def table(rows: list[dict], before: dict) -> str:
@@ -106,6 +117,7 @@ def main() -> None:
     ap.add_argument("--lr", type=float, default=0.002)
     ap.add_argument("--frames", type=int, default=30, help="validation frames per dataset")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--crop", type=int, default=320, help="training crop, px (the study's)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -113,11 +125,10 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     start = load_weights(Path(args.weights))
     roots = [Path(d) for d in args.data]
-    before = {"centre_error_px": centre_errors(start, roots, args.frames),
-              **{k: v for k, v in validate(start, roots, "val", args.frames).items() if k in ("map50", "map50_95")}}
+    before = {"centre_error_px": centre_errors(start, roots, args.frames), **_maps(start, roots, args.frames)}
     rows = []
     for lam in args.lambda3:
-        rows.append(probe(args.weights, roots, lam, args.iters, args.lr, args.frames, args.seed))
+        rows.append(probe(args.weights, roots, lam, args.iters, args.lr, args.frames, args.seed, args.crop))
         print(f"lambda_3 = {lam:g}: {json.dumps(rows[-1]['centre_error_px'])}", flush=True)
     record = {"weights": args.weights, "data": args.data, "before": before, "rows": rows}
     (out / "probe.json").write_text(json.dumps(record, indent=1))

@@ -416,3 +416,32 @@ def test_a_training_run_folder_trains_in_one_process_at_a_time(tmp_path):
     with pytest.raises(ValueError, match="--device must be cpu, cuda or cuda:N, got 'gpu'"):
         train(TrainConfig(model="yolov8-n", data="no-data", out=str(out)), progress=False, device="gpu")
     assert not out.exists()  # nothing was left behind
+
+
+def test_the_lambda3_probe_fine_tunes_at_each_weight_and_measures_on_validation(tmp_path, monkeypatch):
+    import importlib.util
+    import json
+    import sys
+    from pathlib import Path
+
+    from binpick.detector.weights_file import WEIGHTS_DIR
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig
+
+    data = tmp_path / "bin"
+    generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=4, width=320, height=240), frames=6, seed=1,
+                         split_ratios=(0.5, 0.5, 0)), data, progress=False)
+    path = Path(__file__).parents[1] / "examples" / "s0_lambda3_probe.py"
+    spec = importlib.util.spec_from_file_location("s0_lambda3_probe", path)
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    monkeypatch.setattr(sys, "argv", ["probe", "--weights", str(WEIGHTS_DIR / "soe-yolov8-n.pt"), "--data", str(data),
+                                      "--lambda3", "0", "50", "--iters", "2", "--frames", "3", "--crop", "160", "--out",
+                                      str(tmp_path / "out")])
+    probe.main()
+    record = json.loads((tmp_path / "out" / "probe.json").read_text())
+    assert [r["lambda3"] for r in record["rows"]] == [0.0, 50.0] and record["before"]["centre_error_px"]
+    zero, heavy = (r["centre_error_px"] for r in record["rows"])
+    assert zero.keys() == heavy.keys() and zero != heavy  # the weight reaches the loss: same batches, other steps
+    table = (tmp_path / "out" / "probe.md").read_text()
+    assert all(f"| {t} (" in table for t in record["before"]["centre_error_px"])
