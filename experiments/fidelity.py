@@ -59,7 +59,6 @@ SOURCE_KEYS = ("study", "variant", "a", "b", "run", "run_a", "run_b", "eval", "e
                "per_frame")
 CLAIM_KEYS = ("seed", "claim", "paper", "paper_value", "better", "bound", "command", "source", "scale", "unit")
 BOOTSTRAP_DRAWS = 2000
-Z_POWER = stats.norm.ppf(0.975) + stats.norm.ppf(0.80)  # two-sided 5%, 80% power
 
 
 def read_claims(folder: Path) -> list[dict]:
@@ -117,6 +116,18 @@ def _rows(text: str) -> list[dict]:
     return results.unique_trials(results.run_rows(_folder(text)))
 
 
+def _seeds_to_settle(effect: float, most: int = 1000) -> int | None:
+    """Seeds a side at which a two-sample t test (two-sided 5%) finds a difference of `effect` standard deviations
+    with 80% power (the noncentral t, not the normal approximation, which promises too few at a handful of seeds);
+    None past `most`."""
+    for n in range(2, most + 1):
+        df, ncp = 2 * n - 2, effect * math.sqrt(n / 2)
+        crit = stats.t.ppf(0.975, df)
+        if stats.nct.sf(crit, df, ncp) + stats.nct.cdf(-crit, df, ncp) >= 0.80:
+            return n
+    return None
+
+
 def measure(source: dict) -> dict:
     """binpick's figure of one source: value, ci95 ([low, high] or None), and for a difference `difference`:
     True, `n` (trials or seeds a side) and what an inconclusive one would need (`settle`)."""
@@ -135,7 +146,7 @@ def measure(source: dict) -> dict:
             return {"value": None, "ci95": None, "n": 0, "difference": True}
         a, b = (np.asarray([x for x in v if x is not None], float) for v in values)
         sd = math.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2) if len(a) > 1 and len(b) > 1 else None
-        settle = (math.ceil(2 * (Z_POWER * sd / d["diff"]) ** 2) if sd and d["diff"] else None)
+        settle = _seeds_to_settle(abs(d["diff"]) / sd) if sd and d["diff"] else None
         return {"value": d["diff"], "ci95": d["ci95"], "n": min(len(a), len(b)), "unit_n": "seeds",
                 "difference": True, "settle": settle, "p": d["p"]}
     if kind == "run":

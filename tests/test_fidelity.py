@@ -17,6 +17,14 @@ def _diff(value, lo, hi, **kw):
     return {"value": value, "ci95": [lo, hi], "difference": True, "unit_n": "trials", **kw}
 
 
+def test_the_seeds_that_would_settle_a_difference_follow_the_t_test():
+    from binpick.experiments.fidelity import _seeds_to_settle
+
+    assert _seeds_to_settle(1.0) == 17  # two-sample t, 80% power: 17 a side for one standard deviation (tables)
+    assert _seeds_to_settle(2.0) == 6 and _seeds_to_settle(0.5) == 64
+    assert _seeds_to_settle(0.001, most=50) is None
+
+
 def test_every_verdict_of_a_difference():
     up = {"paper_value": 0.10}
     assert verdict(up, _diff(0.08, 0.01, 0.12)) == "reproduced"  # the paper's side, its size within
