@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from binpick.detector import dataset
+from binpick.detector.evaluation import box_iou
 from binpick.detector.weights_file import load_weights
 from binpick.detector.yolo.data import DetectionSamples
 from binpick.detector.yolo.infer import detect
@@ -30,17 +31,6 @@ from binpick.detector.yolo.loss import DetectionLoss
 from binpick.detector.yolo.train import validate
 
 DATA = ("data/bin1000", "data/conveyor600", "data/dense600", "data/fixture400")
-
-
-def _area(boxes: np.ndarray) -> np.ndarray:
-    return (boxes[..., 2] - boxes[..., 0]) * (boxes[..., 3] - boxes[..., 1])
-
-
-def _iou(box: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """IoU of one box (4,) with boxes (N, 4), x0, y0, x1, y1 px."""
-    lt, rb = np.maximum(box[:2], boxes[:, :2]), np.minimum(box[2:], boxes[:, 2:])
-    inter = np.clip(rb - lt, 0, None).prod(-1)
-    return inter / (_area(box) + _area(boxes) - inter)
 
 
 def _maps(model, roots: list[Path], frames: int) -> dict:
@@ -59,7 +49,7 @@ def centre_errors(model, roots: list[Path], frames: int) -> dict:
             for lab in frame.labels:
                 if not len(d.scores):
                     break
-                iou = _iou(np.asarray(lab.box, float), d.boxes.astype(float))
+                iou = [box_iou(lab.box, box) for box in d.boxes.astype(float)]
                 k = int(np.argmax(iou))
                 if iou[k] < 0.5:
                     continue
