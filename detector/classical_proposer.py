@@ -23,7 +23,7 @@ from binpick.detector.classical.angle import pca_angle_of
 from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
 from binpick.detector.footprint import column_tops_many, palm_clearance
 from binpick.detector.lifting import LiftConfig
-from binpick.sim.camera import backproject, horizontal_axis
+from binpick.sim.camera import backproject, horizontal_axes
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
 from binpick.sim.observation import Observation
@@ -191,9 +191,9 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray, palm: b
     centre = backproject(np.array([[u, v]]), np.array([depth_c]), frame.K, frame.T_world_camera)[0]
     heights = height[window][sub]
     part_top_z = centre[2] + float(heights.max() - np.median(heights))  # centre lies on the median surface
-    angles = FREE_ANGLES if has_hole else [(axis + np.pi / 2) % np.pi]
+    angles = FREE_ANGLES if has_hole else np.array([(axis + np.pi / 2) % np.pi])
     inner = width_px * depth_c / frame.K[0, 0] / 2 + JAW_MARGIN_M - 0.002
-    jaws = np.array([horizontal_axis((u, v), a, depth_c, frame.K, frame.T_world_camera) for a in angles])
+    jaws = horizontal_axes((u, v), angles, depth_c, frame.K, frame.T_world_camera)
     highest = column_tops_many(frame, centre, jaws, inner, inner + FINGER_M[0], FINGER_M[1]).max(axis=1)
     clearances = [float(part_top_z - top) if np.isfinite(top) else 1.0 for top in highest]
     best = int(np.argmax(clearances))  # the first of equals, as the angles are listed

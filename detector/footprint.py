@@ -52,7 +52,7 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
     image), as one column alone would; the depth of the windows' union is lifted to world points once."""
     up = np.array([0.0, 0.0, 1.0]) if approach is None else -np.asarray(approach, dtype=float)
     H, W = frame.shape
-    side_axes = np.cross(up, jaws)  # (A, 3)
+    side_axes = _cross(up, jaws)  # (A, 3)
     signs = np.array(SIGNS)[None, :, None, None]
     along = np.array([inner, inner, outer, outer])[None, None, :, None]
     across_ = np.array([-across / 2, across / 2, -across / 2, across / 2])[None, None, :, None]
@@ -68,16 +68,19 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
         return tops
     U0, V0 = min(w[0] for w in seen), min(w[1] for w in seen)
     U1, V1 = max(w[2] for w in seen), max(w[3] for w in seen)
-    vv, uu = np.mgrid[V0:V1 + 1, U0:U1 + 1]
-    depth = frame.depth[V0:V1 + 1, U0:U1 + 1].ravel()
-    ok = np.isfinite(depth) & (depth > 0)
-    uu, vv = uu.ravel()[ok], vv.ravel()[ok]
-    point_of_pixel = np.full(ok.size, -1)  # the union window's pixels -> their point's index (-1: no depth)
+    covered = np.zeros((V1 - V0 + 1, U1 - U0 + 1), bool)  # the pixels of some window: the union's box, less the
+    for u0, v0, u1, v1 in seen:  # corners no column reaches (the middle, between one jaw's two fingers)
+        covered[v0 - V0:v1 - V0 + 1, u0 - U0:u1 - U0 + 1] = True
+    depth = frame.depth[V0:V1 + 1, U0:U1 + 1]
+    ok = covered & np.isfinite(depth) & (depth > 0)
+    vv, uu = np.nonzero(ok)  # in raster order
+    vv, uu = vv + V0, uu + U0
+    depth = depth[ok]
+    point_of_pixel = np.full(ok.shape, -1)  # the union window's pixels -> their point's index (-1: no depth)
     point_of_pixel[ok] = np.arange(uu.size)
-    point_of_pixel = point_of_pixel.reshape(V1 - V0 + 1, U1 - U0 + 1)
-    pts = backproject(np.column_stack([uu, vv]), depth[ok], frame.K, frame.T_world_camera)
+    pts = backproject(np.column_stack([uu, vv]), depth, frame.K, frame.T_world_camera)
     if approach is None:  # in the horizontal plane, as the recorded rows were computed
-        rel, heights = pts[:, :2] - centre[:2], pts[:, 2]
+        rel, heights = np.column_stack([pts[:, 0] - centre[0], pts[:, 1] - centre[1]]), pts[:, 2]
     else:
         rel, heights = pts - centre, pts @ up
     for a, (jaw, side_axis) in enumerate(zip(jaws, side_axes, strict=True)):
@@ -94,6 +97,12 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
             if inside.any():
                 tops[a, s] = top_quantile(heights[in_window[inside]])
     return tops
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of a (3,) with each row of b (N, 3), the same products and differences, without its overhead."""
+    return np.column_stack([a[1] * b[:, 2] - a[2] * b[:, 1], a[2] * b[:, 0] - a[0] * b[:, 2],
+                            a[0] * b[:, 1] - a[1] * b[:, 0]])
 
 
 def top_quantile(values: np.ndarray) -> float:

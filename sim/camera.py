@@ -39,23 +39,34 @@ def project(points_world: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray)
 
 
 def backproject(uv: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
-    """Lift pixels (N, 2) with planar depths (N,) in metres to world points (N, 3)."""
-    uv = np.atleast_2d(uv).astype(float)
+    """Lift pixels (N, 2) with planar depths (N,) in metres to world points (N, 3).  (Column by column: numpy's
+    broadcasting over rows of 2 or 3 costs several times the arithmetic.)"""
+    uv = np.atleast_2d(uv).astype(float, copy=False)
     z = np.atleast_1d(depth).astype(float)
-    xy = (uv - K[:2, 2]) / np.array([K[0, 0], K[1, 1]]) * z[:, None]
-    p_cam = np.column_stack([xy, z])
-    return p_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
+    p_cam = np.empty((z.size, 3))
+    np.multiply((uv[:, 0] - K[0, 2]) / K[0, 0], z, out=p_cam[:, 0])
+    np.multiply((uv[:, 1] - K[1, 2]) / K[1, 1], z, out=p_cam[:, 1])
+    p_cam[:, 2] = z
+    p_world = p_cam @ T_world_camera[:3, :3].T
+    p_world += T_world_camera[:3, 3]
+    return p_world
 
 
 def horizontal_axis(uv, angle: float, depth: float, K: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
     """Unit horizontal world direction (3,) of the image direction `angle` (rad, from +u towards
     +v) at pixel uv, both points taken at planar `depth` (m)."""
+    return horizontal_axes(uv, np.array([angle]), depth, K, T_world_camera)[0]
+
+
+def horizontal_axes(uv, angles: np.ndarray, depth: float, K: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
+    """horizontal_axis for (A,) angles at one pixel: (A, 3) unit horizontal world directions."""
     c = np.asarray(uv, dtype=float)
-    p = backproject(np.vstack([c, c + 10.0 * np.array([np.cos(angle), np.sin(angle)])]), np.full(2, depth), K,
-                    T_world_camera)
-    d = p[1] - p[0]
-    d[2] = 0.0
-    return d / np.linalg.norm(d)
+    angles = np.asarray(angles, dtype=float)
+    ends = c + 10.0 * np.column_stack([np.cos(angles), np.sin(angles)])
+    p = backproject(np.vstack([c[None], ends]), np.full(len(angles) + 1, depth), K, T_world_camera)
+    d = p[1:] - p[0]
+    d[:, 2] = 0.0
+    return d / np.sqrt((d * d).sum(axis=1, keepdims=True))
 
 
 @dataclass(frozen=True)

@@ -16,12 +16,11 @@ def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int =
     planar set of depth points (world frame).  tol: inlier distance, m."""
     H, W = frame.shape
     rng = np.random.default_rng(seed)
-    vv, uu = np.nonzero(np.isfinite(frame.depth) & (frame.depth > 0))
-    if uu.size < 3:
+    valid = np.flatnonzero(np.isfinite(frame.depth) & (frame.depth > 0))  # raster order
+    if valid.size < 3:
         raise NoGraspError("the frame has no depth to fit a support plane to")
-    pick = rng.choice(uu.size, size=min(samples, uu.size), replace=False)
-    pts = backproject(np.column_stack([uu[pick], vv[pick]]), frame.depth[vv[pick], uu[pick]], frame.K,
-                      frame.T_world_camera)
+    vv, uu = np.divmod(valid[rng.choice(valid.size, size=min(samples, valid.size), replace=False)], W)
+    pts = backproject(np.column_stack([uu, vv]), frame.depth[vv, uu], frame.K, frame.T_world_camera)
     triples = pts[np.array([rng.choice(len(pts), 3, replace=False) for _ in range(iterations)])]  # (I, 3, 3)
     a, b, c = triples[:, 0], triples[:, 1], triples[:, 2]
     normals = np.cross(b - a, c - a)
@@ -30,8 +29,12 @@ def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int =
     if not fine.any():
         raise NoGraspError("the frame's depth points are all in a line: no support plane")
     normals[fine] /= norms[fine, None]
-    # Inliers of every hypothesis at once: one (N, 3) @ (3, 1) product per hypothesis, as a loop would take them.
-    distances = (pts[None] - a[:, None]) @ normals[:, :, None]  # (I, N, 1)
+    # Inliers of every hypothesis at once: one (N, 3) @ (3, 1) product per hypothesis, as a loop would take them
+    # (the differences formed coordinate by coordinate: broadcasting over rows of 3 costs 5x the arithmetic).
+    offsets = np.empty((iterations, len(pts), 3))
+    for k in range(3):
+        np.subtract(pts[None, :, k], a[:, k, None], out=offsets[..., k])
+    distances = offsets @ normals[:, :, None]  # (I, N, 1)
     counts = np.where(fine, (np.abs(distances[..., 0]) < tol).sum(axis=1), -1)
     best = int(np.argmax(counts))  # the first of the largest sets
     n, d = normals[best], -float(normals[best] @ a[best])
@@ -72,14 +75,11 @@ def fill_dropout_holes(mask: np.ndarray, depth: np.ndarray) -> np.ndarray:
     H, W = mask.shape  # a hole lies inside the mask's box: work in it, one pixel wider on every side
     y0, y1, x0, x1 = max(y - 1, 0), min(y + h + 1, H), max(x - 1, 0), min(x + w + 1, W)
     box = out[y0:y1, x0:x1]
-    n, labels = cv2.connectedComponents((~box).astype(np.uint8), connectivity=4)
-    border = set(np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])).tolist())
+    n, labels = cv2.connectedComponents((~box).astype(np.uint8), connectivity=4)  # label 0: the mask itself
     sub = depth[y0:y1, x0:x1]
-    missing = ~(np.isfinite(sub) & (sub > 0))
-    for k in range(1, n):
-        if k in border:
-            continue  # the outside of the part, not a hole
-        hole = labels == k
-        if missing[hole].all():
-            box |= hole
+    with_depth = np.bincount(labels.ravel(), weights=(np.isfinite(sub) & (sub > 0)).ravel(), minlength=n)
+    dropout = with_depth == 0  # regions without a single depth reading
+    dropout[0] = False
+    dropout[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False  # the part's outside
+    box |= dropout[labels]
     return out
