@@ -37,12 +37,13 @@ GRASP_STAGES = ("mask", "aspect", "suction")
 
 
 def recipe(train: dict) -> str:
-    """How weights were trained, from their train_config: "12 epochs x 60 iters on bits900"."""
+    """How weights were trained, from their train_config: "30 epochs x 60 iters on bits900, seed 0"."""
     if not train:
         return "-"
     iters = f" x {train['iters']} iters" if train.get("iters") else ""
     data = train.get("data", ())
-    return f"{train['epochs']} epochs{iters}" + (f" on {', '.join(Path(d).name for d in data)}" if data else "")
+    seed = f", seed {train['seed']}" if "seed" in train else ""
+    return f"{train['epochs']} epochs{iters}" + (f" on {', '.join(Path(d).name for d in data)}" if data else "") + seed
 
 
 class YOLOProposer:

@@ -2,7 +2,8 @@
 change rows, as issue 18's timing of an attempt did): the first 20 oracle trials of the first seven
 scenes and the first 10 soe-yolov8-n trials on bin-dense-v0, run seed 0, one worker, timings left out.
 
-    python tests/golden/record.py        # writes tests/golden/rows.jsonl.gz
+    python tests/golden/record.py                          # writes tests/golden/rows.jsonl.gz
+    python tests/golden/record.py bin-dense-v0/soe-yolov8-n   # records those runs again, keeps the others' rows
 
 tests/test_golden_rows.py reruns some of them (all of them with -m slow) and compares field by field."""
 
@@ -32,10 +33,19 @@ def golden_spec(scene: str, proposer: str) -> TrialSpec:
     return TrialSpec(scene=scene, scene_config=scene_config(scene), proposer=proposer, seed=0)
 
 
-def main() -> None:
+def main(only: list[str]) -> None:
+    """Record every run, or only the SCENE/PROPOSER runs named (the others' recorded rows are kept)."""
     torch.set_num_threads(1)  # as in worker processes and in the test suite: oneDNN's sums depend on the threads
+    names = [f"{scene}/{proposer}" for scene, proposer, _ in RUNS]
+    unknown = sorted(set(only) - set(names))
+    if unknown:
+        sys.exit(f"no golden run {unknown[0]!r}; the runs: {', '.join(names)}")
+    kept = [json.loads(line) for line in gzip.decompress(GOLDEN.read_bytes()).decode().splitlines()] if only else []
     rows = []
-    for scene, proposer, n in RUNS:
+    for (scene, proposer, n), name in zip(RUNS, names, strict=True):
+        if only and name not in only:
+            rows += [r for r in kept if (r["scene"], r["proposer"]) == (scene, proposer)]
+            continue
         runner = TrialRunner(golden_spec(scene, proposer))
         rows += [TrialRow.comparable(runner.run(i)) for i in tqdm(range(n), desc=f"{scene} / {proposer}")]
         runner.close()
@@ -45,4 +55,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
