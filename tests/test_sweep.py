@@ -120,5 +120,9 @@ def test_the_shipped_s0_robustness_spec():
     assert [configs[f"light {p}%"].light for p in (80, 60, 40)] == [0.8, 0.6, 0.4]
     assert configs["blur 5 px"].sensor.blur_px == 5 and configs["occlusion 30%"].occlusion == 0.3
     assert SweepSpec.from_dict(spec.to_dict()) == spec
-    with pytest.raises(ConfigError, match="shipped: s0-robustness"):
+    closed_loop = read_spec(spec_path("s0-closed-loop"))  # the best seeds' closed loop (issue 19)
+    assert closed_loop.scenes == ("bin-dense-v0", "fixture-v0", "conveyor-v0") and closed_loop.trials == 200
+    assert closed_loop.proposers == ("oracle", "yolov8-n", "yolov8-p2-n", "soe-yolov8-n")
+    assert [c.name for c in closed_loop.conditions] == ["normal"]
+    with pytest.raises(ConfigError, match="shipped: s0-closed-loop, s0-robustness"):
         spec_path("no-such-sweep")

@@ -442,6 +442,7 @@ def test_the_lambda3_probe_fine_tunes_at_each_weight_and_measures_on_validation(
     record = json.loads((tmp_path / "out" / "probe.json").read_text())
     assert [r["lambda3"] for r in record["rows"]] == [0.0, 50.0] and record["before"]["centre_error_px"]
     zero, heavy = (r["centre_error_px"] for r in record["rows"])
-    assert zero.keys() == heavy.keys() and zero != heavy  # the weight reaches the loss: same batches, other steps
+    # the weight reaches the loss: the same batches give other steps (and may match other parts' detections)
+    assert zero and heavy and zero != heavy
     table = (tmp_path / "out" / "probe.md").read_text()
     assert all(f"| {t} (" in table for t in record["before"]["centre_error_px"])
