@@ -12,7 +12,7 @@ import torch
 
 from binpick.controllers.start_pose import make_scene
 from binpick.detector.proposer import make_proposer
-from binpick.detector.yolo.infer import network_input
+from binpick.detector.yolo.infer import fitted, network_input
 from binpick.sim.config import scene_config
 from binpick.sim.observation import capture
 
@@ -43,7 +43,7 @@ def bench_proposers(frames: int = 3, repeats: int = 5, backend: str = "torch", s
         proposer = make_proposer(name, backend=backend)
         network, whole = [], []
         for obs in observations:
-            x = network_input(obs.rgb)
+            x = network_input(fitted(obs.rgb, proposer.net.cfg.input_size))
             proposer.runner(x), proposer.propose(obs)  # warm-up
             for _ in range(repeats):
                 t = time.perf_counter()

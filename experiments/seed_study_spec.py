@@ -13,6 +13,7 @@ A spec file (TOML; `binpick seeds NAME` takes a shipped one from experiments/see
     batch = 8
     imgsz = 320
     val_frames = 12
+    input_size = [416, 416]                             # optional: the network's input, W x H px
     [[variant]]
     name = "yolov8-n"                                   # the model; `model` defaults to the name
     [[variant]]
@@ -40,7 +41,7 @@ from binpick.sim.errors import ConfigError
 
 STUDIES = Path(__file__).resolve().parent / "seed_studies"  # the shipped specs (`binpick seeds NAME`)
 SPEC_KEYS = ("data", "tests", "seeds", "compare", "recipe", "variant")
-RECIPE_KEYS = ("epochs", "iters", "batch", "imgsz", "val_frames", "pairs", "patience")
+RECIPE_KEYS = ("epochs", "iters", "batch", "imgsz", "val_frames", "pairs", "patience", "input_size")
 MAX_SEEDS = 20
 
 
@@ -72,7 +73,8 @@ class Variant:
 class SeedStudySpec:
     """data: training dataset folders.  tests: held-out test dataset folders (their test splits).  seeds:
     training seeds, every variant trained with each.  variants: the detectors.  recipe: `binpick train`
-    options (epochs, iters, batch, imgsz (crop, px), val_frames, pairs, patience).  compare: (A, B)
+    options (epochs, iters, batch, imgsz (crop, px), val_frames, pairs, patience, input_size ([W, H] px the
+    frames are resized to before the network)).  compare: (A, B)
     variant names, A's metrics against B's.  Validated at construction: every run's training config."""
 
     data: tuple[str, ...]

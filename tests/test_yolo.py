@@ -446,3 +446,52 @@ def test_the_lambda3_probe_fine_tunes_at_each_weight_and_measures_on_validation(
     assert zero and heavy and zero != heavy
     table = (tmp_path / "out" / "probe.md").read_text()
     assert all(f"| {t} (" in table for t in record["before"]["centre_error_px"])
+
+
+def test_a_model_with_an_input_size_sees_the_frame_resized_and_answers_in_frame_px():
+    from binpick.detector.yolo.infer import fitted
+
+    with pytest.raises(ValueError, match="multiple of 32"):
+        ModelConfig(input_size=(400, 416))
+    with pytest.raises(ValueError, match=r"\(W, H\)"):
+        ModelConfig(input_size=416)
+    sized = ModelConfig(num_classes=2, input_size=[128, 96])  # as a weights file's JSON gives it
+    assert sized.input_size == (128, 96) and ModelConfig.from_dict(sized.to_dict()) == sized
+    assert "input_size" not in ModelConfig().to_dict()  # older weights files read back equal
+    torch.manual_seed(0)
+    plain = Detector(dataclasses.replace(sized, input_size=None)).eval()
+    resizing = Detector(sized).eval()
+    resizing.load_state_dict(plain.state_dict())
+    rng = np.random.default_rng(0)
+    frame = np.kron(rng.integers(0, 255, (18, 32, 3)), np.ones((8, 8, 1))).astype(np.uint8)  # 256 x 144 px
+    got = detect(resizing, frame, conf=0.0)
+    small = detect(plain, fitted(frame, (128, 96)), conf=0.0)  # the same network on the resized frame
+    scale = np.array([2.0, 1.5], np.float32)
+    np.testing.assert_allclose(got.boxes, np.clip(small.boxes * np.tile(scale, 2), 0, [256, 144, 256, 144]),
+                               atol=1e-3)
+    np.testing.assert_allclose(got.centers, small.centers * scale, atol=1e-3)
+    np.testing.assert_array_equal(got.scores, small.scores)
+    assert got.boxes[:, 2].max() > 128  # frame px: beyond the network input's width
+
+
+def test_training_frames_are_resized_to_the_input_size_with_their_boxes(tmp_path):
+    from binpick.detector.weights_file import load_weights
+    from binpick.detector.yolo.data import DetectionSamples
+    from binpick.detector.yolo.train import TrainConfig, train
+    from binpick.experiments.datagen import DatagenSpec, generate
+    from binpick.sim.config import SceneConfig
+
+    data = tmp_path / "data"
+    generate(DatagenSpec(scene="bin-v0", scene_config=SceneConfig(parts=4, width=256, height=192), frames=10, seed=1),
+             data, progress=False)
+    full = DetectionSamples([data], "train", (0, 1, 2), crop=64, seed=0)
+    half = DetectionSamples([data], "train", (0, 1, 2), crop=64, seed=0, input_size=(128, 128))
+    assert full.images[0].shape == (192, 256, 3) and half.images[0].shape == (128, 128, 3)
+    for a, b in zip(full.objects, half.objects, strict=True):
+        np.testing.assert_allclose(b, a * np.array([0.5, 2 / 3, 0.5, 2 / 3, 0.5, 2 / 3, 1, 1]), rtol=1e-6)
+    cfg = TrainConfig(model="yolov8-n", data=str(data), out=str(tmp_path / "run"), epochs=1, batch=2, crop=64,
+                      iters=1, val_frames=1, input_size=[128, 128])
+    assert cfg.to_dict()["input_size"] == [128, 128] and TrainConfig(**cfg.to_dict()) == cfg
+    assert "input_size" not in dataclasses.replace(cfg, input_size=None).to_dict()  # older runs keep resuming
+    train(cfg, progress=False)
+    assert load_weights(tmp_path / "run" / "best.pt").cfg.input_size == (128, 128)  # inference resizes alike

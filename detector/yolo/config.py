@@ -10,6 +10,7 @@ from binpick.sim.errors import ConfigError
 VARIANTS = ("yolov8", "yolov8-p2", "soe-yolov8", "csam-yolov8", "yolox", "yolox-shrink")
 SCALES = {"n": (0.33, 0.25), "s": (0.33, 0.50)}  # depth, width multipliers
 MAX_CHANNELS = 1024
+MAX_INPUT_PX = 4096  # the largest network input side, px
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,7 +69,10 @@ class ModelConfig:
     num_classes: detected classes.  class_ids: the global class id (sim.classes) of each
     output class, in order (default 0 .. num_classes - 1).  reg_max: DFL bins per box side.
     light_p2_head: the stride-4 head's towers are as wide as the P2 map (32 channels at n)
-        instead of YOLOv8's 64 for every level: a 160x120 map makes the head's width its cost."""
+        instead of YOLOv8's 64 for every level: a 160x120 map makes the head's width its cost.
+    input_size: (W, H) px, multiples of 32: every frame is resized to it before the network (stretched, as
+        Darknet's YOLOv4 takes S3's 1920x1080 frames at 416x416) and the boxes are mapped back to the frame;
+        None: the network sees the frame at its own resolution (padded to multiples of 32)."""
 
     variant: str = "yolov8"
     scale: str = "n"
@@ -77,8 +81,16 @@ class ModelConfig:
     reg_max: int = 16
     light_p2_head: bool = True
     soe: SOEConfig | None = None
+    input_size: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
+        if self.input_size is not None:
+            size = tuple(self.input_size) if isinstance(self.input_size, (tuple, list)) else ()
+            if len(size) != 2 or not all(isinstance(n, int) and not isinstance(n, bool) and 32 <= n <= MAX_INPUT_PX
+                                         and n % 32 == 0 for n in size):
+                raise ConfigError(f"input_size must be (W, H), each a multiple of 32 in 32-{MAX_INPUT_PX} px, "
+                                  f"got {self.input_size}")
+            object.__setattr__(self, "input_size", size)
         if self.variant not in VARIANTS:
             raise ConfigError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
         if self.scale not in SCALES:
@@ -151,7 +163,10 @@ class ModelConfig:
         return max(1, round(n * SCALES[self.scale][0]))
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if d["input_size"] is None:  # weights files written before the field existed read back equal
+            del d["input_size"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> ModelConfig:
@@ -162,6 +177,8 @@ class ModelConfig:
             raise ConfigError(f"the model config names no {' and no '.join(missing)}")
         if d.get("soe") is not None:
             d["soe"] = SOEConfig(**d["soe"])
+        if d.get("input_size") is not None:
+            d["input_size"] = tuple(d["input_size"])
         return cls(**d)
 
     @classmethod

@@ -1,5 +1,6 @@
 """Training samples from a `binpick datagen` dataset: random crops and 2x2 mosaics at full
-resolution (small parts keep their pixels), flips; boxes follow.
+resolution (small parts keep their pixels), flips; boxes follow.  A model with an input_size trains on
+frames resized to it, as it sees them at inference (infer.fitted).
 
 A sample is (image (3, S, S) float [0, 1], labels (G,) long, objects (G, 8): box x0, y0, x1, y1
 px, grasp centre u, v px, small 0/1 (rho < 0.01 in the full frame), instance id); `batch` pads
@@ -17,6 +18,7 @@ import numpy as np
 import torch
 
 from binpick.detector import dataset
+from binpick.detector.yolo.infer import fitted
 from binpick.detector.yolo.loss import Targets
 from binpick.sim.errors import ConfigError
 from binpick.sim.labels import SMALL_AREA_RATIO
@@ -39,7 +41,7 @@ class DetectionSamples:
     sampled into crops.  class_ids: the global class ids the model detects, in its order."""
 
     def __init__(self, roots: list[Path], split: str, class_ids: tuple[int, ...], crop: int = 320,
-                 mosaic: float = 0.5, seed: int = 0) -> None:
+                 mosaic: float = 0.5, seed: int = 0, input_size: tuple[int, int] | None = None) -> None:
         if crop % 32:
             raise ConfigError(f"crop must be a multiple of 32, got {crop}")
         if not 0.0 <= mosaic <= 1.0:
@@ -57,11 +59,14 @@ class DetectionSamples:
                     raise dataset.DatasetError(f"frame {fid}: rgb/{fid}.png is missing or unreadable")
                 labs = [lab for lab in rec["labels"] if lab["labeled"] and lab["class_id"] in local]
                 index_of[fid] = len(self.images)
-                self.images.append(img[..., ::-1].copy())
+                seen = fitted(img[..., ::-1], input_size)
+                sx, sy = seen.shape[1] / img.shape[1], seen.shape[0] / img.shape[0]
+                self.images.append(np.ascontiguousarray(seen))
                 self.labels.append(np.array([local[lab["class_id"]] for lab in labs], dtype=np.int64))
                 rows = [[*lab["box"], *lab["center_uv"], lab["area_ratio"] < SMALL_AREA_RATIO, lab["instance"]]
                         for lab in labs]
-                self.objects.append(np.array(rows, np.float32).reshape(-1, OBJECT_COLUMNS))
+                self.objects.append(np.array(rows, np.float32).reshape(-1, OBJECT_COLUMNS)
+                                    * np.array([sx, sy, sx, sy, sx, sy, 1, 1], np.float32))
             for fid in index_of:  # the next frame of the same sequence, 1/30 s later
                 seq, k = fid.rsplit("_", 1)
                 self.next_frame.append(index_of.get(dataset.frame_id(int(seq), int(k) + 1), -1))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import torch
 
@@ -43,6 +44,14 @@ def nms(boxes: torch.Tensor, scores: torch.Tensor, iou: float) -> torch.Tensor:
     return torch.tensor(keep, dtype=torch.long)
 
 
+def fitted(image: np.ndarray, input_size: tuple[int, int] | None) -> np.ndarray:
+    """An (H, W, ...) image resized (area interpolation) to a model's input_size (W, H), or as it is where that is
+    None or its size already: what a network with ModelConfig.input_size sees, in training and at inference."""
+    if input_size is None or image.shape[1::-1] == tuple(input_size):
+        return image
+    return cv2.resize(image, tuple(input_size), interpolation=cv2.INTER_AREA)
+
+
 def network_input(image_rgb: np.ndarray) -> torch.Tensor:
     """(1, 3, Hp, Wp) float in [0, 1]: an (H, W, 3) uint8 RGB image padded with zeros to multiples of 32, as
     the network takes it."""
@@ -68,9 +77,11 @@ def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: floa
            max_det: int = 300, min_reliability: float | None = None) -> Detections:
     """Detect on one (H, W, 3) uint8 RGB image (H, W padded up to multiples of 32), the network
     run by the torch model or anything called like it in eval mode (onnx_backend.OnnxDetector, its ONNX
-    Runtime session).  min_reliability: S0's rejection of weak boundaries (default: the model config's 0.42)."""
-    x = network_input(image_rgb)
+    Runtime session).  min_reliability: S0's rejection of weak boundaries (default: the model config's 0.42).
+    A model with an input_size sees the image resized to it; its boxes and centres come back in image px."""
     H, W = image_rgb.shape[:2]
+    seen = fitted(image_rgb, model.cfg.input_size)
+    x = network_input(seen)
     if getattr(model, "training", False):  # a network validated in training; eval() walks every module (~4 ms)
         model.eval()
     maps = run_network(model, x)
@@ -90,6 +101,9 @@ def detect(model: Detector, image_rgb: np.ndarray, conf: float = 0.25, iou: floa
         reliability = torch.ones_like(scores)
     extra = torch.cat([centers, reliability[:, None]], 1)[keep]
     boxes, scores, classes = boxes[keep], scores[keep], classes[keep]
+    if seen is not image_rgb:  # back from the network's input to the image
+        scale = torch.tensor([W / seen.shape[1], H / seen.shape[0]])
+        boxes, extra[:, :2] = boxes * scale.repeat(2), extra[:, :2] * scale
     boxes[:, [0, 2]] = boxes[:, [0, 2]].clamp(0, W)
     boxes[:, [1, 3]] = boxes[:, [1, 3]].clamp(0, H)
     if len(scores) > 3000:

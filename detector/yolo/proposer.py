@@ -82,7 +82,9 @@ class YOLOProposer:
         self.name, self.conf, self.iou, self.backend = name or model, conf, iou, backend
         self.min_reliability = min_reliability
         label = self.net.cfg.label if self.name == model else f"{self.name} ({self.net.cfg.label}, {grasp} stage)"
-        notes = [f"gate {min_reliability:g}" if min_reliability is not None else "",
+        size = self.net.cfg.input_size
+        notes = [f"{size[0]}x{size[1]} input" if size else "",
+                 f"gate {min_reliability:g}" if min_reliability is not None else "",
                  f"picks above {min_confidence:g}" if grasp == "suction" and min_confidence != MIN_CONFIDENCE else "",
                  "INT8" if backend == "onnx-int8" else ""]
         self.label = label + "".join(f" ({n})" for n in notes if n)

@@ -35,7 +35,8 @@ class TrainConfig:
     frames).  pairs: consecutive-frame pairs per batch where the data has sequences (the
     images of L_cons; every model sees them).  patience: epochs without a better fitness.  init: a weights
     file to start from (fine-tuning): the network and its classes are that file's (the data's classes
-    must be among them; `model` and `soe` must match it)."""
+    must be among them; `model` and `soe` must match it).  input_size: (W, H) px the frames are resized to
+    before the network, in training and at inference (ModelConfig.input_size; None: the frames as they are)."""
 
     model: str
     data: tuple[str, ...]
@@ -56,8 +57,11 @@ class TrainConfig:
     val_frames: int = 40
     seed: int = 0
     init: str | None = None
+    input_size: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.input_size, list):  # as a config file records it
+            object.__setattr__(self, "input_size", tuple(self.input_size))
         object.__setattr__(self, "data", tuple(str(d) for d in ([self.data] if isinstance(self.data, str)
                                                                 else self.data)))
         self.model_config(num_classes=1)
@@ -67,6 +71,7 @@ class TrainConfig:
 
     def model_config(self, **kw) -> ModelConfig:
         """The model this run trains; a bad soe option names the valid ones."""
+        kw = {"input_size": self.input_size, **kw}
         if not self.soe:
             return ModelConfig.from_name(self.model, **kw)
         valid = {f.name for f in dataclasses.fields(SOEConfig)}
@@ -77,8 +82,11 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        if d["init"] is None:  # configs recorded before the option existed keep resuming
-            del d["init"]
+        for key in ("init", "input_size"):  # configs recorded before the options existed keep resuming
+            if d[key] is None:
+                del d[key]
+        if "input_size" in d:
+            d["input_size"] = list(d["input_size"])
         return d
 
 
@@ -152,7 +160,8 @@ def _train(cfg: TrainConfig, resume: bool, progress: bool, where: torch.device) 
     model.to(where)
     opt = torch.optim.SGD(_param_groups(model, cfg.weight_decay), lr=cfg.lr0, momentum=cfg.momentum, nesterov=True)
     training_data = dataset.training_record([(r, f) for r in roots for f in dataset.split_ids(r, "train")])
-    samples = DetectionSamples(roots, "train", class_ids, crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed)
+    samples = DetectionSamples(roots, "train", class_ids, crop=cfg.crop, mosaic=cfg.mosaic, seed=cfg.seed,
+                               input_size=model_cfg.input_size)
     initial = {} if cfg.init is None else {
         "initial_weights": {"path": cfg.init, "sha256": hashlib.sha256(Path(cfg.init).read_bytes()).hexdigest()}}
     for root in roots:

@@ -16,6 +16,16 @@ def _limit(name: str) -> Number:
     return Number(*TRAINING_LIMITS[name])
 
 
+def input_size(text: str | None) -> tuple[int, int] | None:
+    """--input-size WxH: (W, H) px (the model config checks the sizes)."""
+    if text is None:
+        return None
+    w, x, h = text.lower().partition("x")
+    if not (x and w.isdigit() and h.isdigit()):
+        raise ConfigError(f"--input-size must be WxH in px, e.g. 416x416, got {text!r}")
+    return int(w), int(h)
+
+
 def add_arguments(p) -> None:
     p.add_argument("--model", default="yolov8-n",
                    help="yolov8-n|s, yolov8-p2-n|s, soe-yolov8-n|s, csam-yolov8-n|s, yolox-n|s, yolox-shrink-n|s, msgd")
@@ -38,7 +48,10 @@ def add_arguments(p) -> None:
     p.add_argument("--epochs", type=_limit("epochs"), default=30)
     p.add_argument("--batch", type=_limit("batch"), default=8)
     p.add_argument("--imgsz", type=_limit("crop"), default=320,
-                   help="training crop size, px (inference runs at full size)")
+                   help="training crop size, px (inference runs at full size, or at --input-size)")
+    p.add_argument("--input-size", default=None, metavar="WxH",
+                   help="YOLO family: frames resized to W x H px before the network, in training and at inference "
+                        "(S3's Darknet: 416x416; default: the frames as they are)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="YOLO family: start from this weights file (fine-tuning; its classes must cover the data's)")
     p.add_argument("--iters", type=_limit("iters"), default=None, help="batches per epoch (default: one pass)")
@@ -54,8 +67,8 @@ def run(args) -> int:
     if args.model == "msgd":
         from binpick.detector.msgd.train import MSGDTrainConfig, train_msgd
 
-        if args.soe_sets or args.init:
-            raise ConfigError("--soe-set belongs to --model soe-yolov8-n|s, --init to the YOLO family")
+        if args.soe_sets or args.init or args.input_size:
+            raise ConfigError("--soe-set belongs to --model soe-yolov8-n|s, --init and --input-size to the YOLO family")
         options = {k: bool_or_number(k, v, "--msgd-set") for k, v in pairs(args.msgd_sets, "--msgd-set").items()}
         cfg = MSGDTrainConfig(data=data, out=str(args.out), msgd=options, epochs=args.epochs, iters=args.iters or 60,
                               batch=args.batch, crop=args.imgsz, folds=args.folds, fold=args.fold,
@@ -69,7 +82,7 @@ def run(args) -> int:
         soe = {k: bool_or_number(k, v, "--soe-set") for k, v in pairs(args.soe_sets, "--soe-set").items()}
         cfg = TrainConfig(model=args.model, data=data, out=str(args.out), epochs=args.epochs, batch=args.batch,
                           crop=args.imgsz, iters=args.iters, seed=args.seed, soe=soe, pairs=args.pairs,
-                          val_frames=args.val_frames, init=args.init)
+                          val_frames=args.val_frames, init=args.init, input_size=input_size(args.input_size))
         trainer = train
     for root in args.data:
         dataset.read_splits(root)
