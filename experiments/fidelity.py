@@ -271,7 +271,8 @@ def _figure(claim: dict, m: dict) -> str:
         lo, hi = (scale * x for x in m["ci95"])
         text += f" ({lo:{form}} to {hi:{form}}{unit})"
     if m.get("n"):
-        text += f", {m['n']} {m.get('unit_n', '')}".rstrip()
+        unit_n = m.get("unit_n", "")
+        text += f", {m['n']} {unit_n.removesuffix('s') if m['n'] == 1 else unit_n}".rstrip()
     if m.get("p") is not None:
         text += f", p = {m['p']:.3f}"
     return text

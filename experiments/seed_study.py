@@ -26,7 +26,9 @@ from binpick.experiments.report import markdown_table
 from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_study_spec
 from binpick.sim import files
 
-METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small", "center_error_px": "centre error, px"}
+METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small", "center_error_px": "centre error, px",
+           "at_threshold.precision": "precision", "at_threshold.recall": "recall", "at_threshold.f1": "F1"}
+README_METRICS = ("map50", "map50_95", "ap_small", "center_error_px")  # the README's comparison columns
 LOWER_IS_BETTER = {"center_error_px"}  # of the proposals matched to a part (IoU >= 0.5), mean over the test set
 FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights are best.pt
 LATE_EPOCHS = 5
@@ -166,7 +168,7 @@ def study_results(spec: SeedStudySpec, out: Path) -> dict:
             tests = {}
             for t in spec.tests:
                 m = files.read_json(spec.eval_dir(out, v, seed, t) / "metrics.json", "an evaluation's metrics")
-                tests[Path(t).name] = {k: m[k] for k in METRICS}
+                tests[Path(t).name] = {k: _metric(m, k) for k in METRICS}
             seeds[seed] = {"training": training_summary(log, epochs), "tests": tests}
         best_seed = max(seeds, key=lambda s: seeds[s]["training"]["val_fitness"]) if seeds else None
         summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()]) for k in METRICS}
@@ -182,6 +184,27 @@ def study_results(spec: SeedStudySpec, out: Path) -> dict:
                 k: welch_difference([s["tests"][t][k] for s in sa.values()], [s["tests"][t][k] for s in sb.values()],
                                     k in LOWER_IS_BETTER) for k in METRICS}})
     return {"spec": spec.to_dict(), "epochs": epochs, "variants": variants, "comparisons": comparisons}
+
+
+def _metric(metrics: dict, key: str) -> float | None:
+    """An evaluation's metric ("at_threshold.f1": metrics["at_threshold"]["f1"]); None where the test set cannot
+    give it (NaN: AP_small of a test set without parts under 32 x 32 px) or the evaluation predates it."""
+    value = metrics
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def measured_metrics(summary: dict) -> tuple[str, ...]:
+    """The METRICS some variant has a figure of (not AP_small where no test set has a part under 32 x 32 px)."""
+    return tuple(k for k in METRICS if any(s[k] is not None for v in summary["variants"].values()
+                                           for s in v["summary"].values()))
+
+
+def headline_metric(summary: dict) -> str:
+    """The metric a study's plot and README view lead with: AP_small, or mAP50 where no test set has a part
+    small enough for AP_small (S3's bits at 1080p)."""
+    return "ap_small" if "ap_small" in measured_metrics(summary) else "map50"
 
 
 def _number(x: float | None) -> str:
@@ -216,9 +239,10 @@ def metric_table(summary: dict, metric: str) -> str:
 
 def seeds_table(summary: dict) -> str:
     """Every finished run: best epoch on validation (of the epochs run), validation fitness (0.1 mAP50 + 0.9
-    mAP50-95, as training keeps best.pt) and how much of it came in the last epochs, the test sets' AP_small;
-    the variant's best seed (highest validation fitness, the one to ship) marked."""
+    mAP50-95, as training keeps best.pt) and how much of it came in the last epochs, the test sets' headline
+    metric; the variant's best seed (highest validation fitness, the one to ship) marked."""
     tests = [Path(t).name for t in summary["spec"]["tests"]]
+    metric = headline_metric(summary)
     rows = []
     for name, v in summary["variants"].items():
         for seed, s in v["seeds"].items():
@@ -226,17 +250,16 @@ def seeds_table(summary: dict) -> str:
             rows.append([name, f"{seed}{' (best)' if seed == v['best_seed'] else ''}",
                          f"{t['best_epoch']} of {t['epochs_run']}{' (stopped early)' if t['stopped_early'] else ''}",
                          f"{t['val_fitness']:.3f}", "-" if t.get("late_gain") is None else f"{t['late_gain']:+.3f}",
-                         *(_number(s["tests"][x]["ap_small"]) for x in tests)])
+                         *(_number(s["tests"][x][metric]) for x in tests)])
     return markdown_table(["variant", "seed", "best epoch", "val fitness", f"its gain in the last {LATE_EPOCHS} epochs",
-                           *(f"{x} AP_small" for x in tests)], rows)
+                           *(f"{x} {METRICS[metric]}" for x in tests)], rows)
 
 
-def comparison_table(summary: dict) -> str:
+def comparison_table(summary: dict, metrics: tuple[str, ...] = tuple(METRICS)) -> str:
     """Each compared pair on each test set: the difference of means per metric, Welch's 95% interval, verdict."""
-    rows = [[c["a"], c["b"], c["test"], f"{c['seeds'][0]} / {c['seeds'][1]}", *(_diff_text(c[k]) for k in METRICS)]
+    rows = [[c["a"], c["b"], c["test"], f"{c['seeds'][0]} / {c['seeds'][1]}", *(_diff_text(c[k]) for k in metrics)]
             for c in summary["comparisons"]]
-    return markdown_table(["A", "B", "test set", "seeds", *(f"{label} A - B (95% CI)" for label in METRICS.values())],
-                          rows)
+    return markdown_table(["A", "B", "test set", "seeds", *(f"{METRICS[k]} A - B (95% CI)" for k in metrics)], rows)
 
 
 def _markdown(summary: dict) -> str:
@@ -246,20 +269,27 @@ def _markdown(summary: dict) -> str:
              "", f"Trained on {', '.join(spec['data'])} (`binpick train` with {options}); "
              "each seed's best epoch on validation is its weights, evaluated on the test split of each test set. "
              "Mean over seeds (95% t interval).", ""]
-    for metric, label in METRICS.items():
-        parts += [f"## {label}", "", metric_table(summary, metric), ""]
+    metrics = measured_metrics(summary)
+    for metric in metrics:
+        parts += [f"## {METRICS[metric]}", "", metric_table(summary, metric), ""]
     parts += ["## Runs", "", seeds_table(summary), ""]
     if summary["comparisons"]:
-        parts += ["## Comparisons (difference of means, Welch's 95% interval)", "", comparison_table(summary), ""]
+        parts += ["## Comparisons (difference of means, Welch's 95% interval)", "",
+                  comparison_table(summary, metrics), ""]
     return "\n".join(parts)
 
 
 def seeds_readme_table(out: Path) -> str:
-    """The README's view of a study folder (as run or as shipped): AP_small and the comparisons."""
+    """The README's view of a study folder (as run or as shipped): its headline metric, and the comparisons in
+    README_METRICS (precision, recall and F1 as well where the test sets have no AP_small)."""
     summary = study_results(read_study_spec(out), out)
-    text = f"**AP_small, mean over training seeds (95% t interval)**\n\n{metric_table(summary, 'ap_small')}"
+    metric = headline_metric(summary)
+    text = (f"**{METRICS[metric]}, mean over training seeds (95% t interval)**\n\n"
+            f"{metric_table(summary, metric)}")
     if summary["comparisons"]:
-        text += f"\n**Comparisons, difference of means (Welch's 95% interval)**\n\n{comparison_table(summary)}"
+        columns = README_METRICS if metric == "ap_small" else measured_metrics(summary)
+        text += (f"\n**Comparisons, difference of means (Welch's 95% interval)**\n\n"
+                 f"{comparison_table(summary, columns)}")
     return text
 
 
@@ -274,8 +304,11 @@ def write_tables(spec: SeedStudySpec, out: Path) -> dict:
 
 
 def _plot(summary: dict, path: Path) -> None:
-    """AP_small per test set: every seed a dot, the mean with its 95% interval a bar, one colour per variant."""
+    """The headline metric per test set: every seed a dot, the mean with its 95% interval a bar, one colour per
+    variant."""
     from binpick.detector.plots import plt
+
+    metric = headline_metric(summary)
 
     tests = [Path(t).name for t in summary["spec"]["tests"]]
     names = [n for n, v in summary["variants"].items() if v["seeds"]]
@@ -283,18 +316,18 @@ def _plot(summary: dict, path: Path) -> None:
     for ax, test in zip(axes[0], tests, strict=True):
         for k, name in enumerate(names):
             v = summary["variants"][name]
-            s = v["summary"][test]["ap_small"]
+            s = v["summary"][test][metric]
             if s is None:
                 continue
             colour = f"C{k}"
-            values = [x for x in (seed["tests"][test]["ap_small"] for seed in v["seeds"].values()) if x is not None]
+            values = [x for x in (seed["tests"][test][metric] for seed in v["seeds"].values()) if x is not None]
             ax.plot([k] * len(values), values, "o", color=colour, alpha=0.5, ms=4)
             err = None if s["ci95"] is None else [[s["mean"] - s["ci95"][0]], [s["ci95"][1] - s["mean"]]]
             ax.errorbar([k + 0.15], [s["mean"]], yerr=err, fmt="s", color=colour, capsize=4)
         ax.set_xticks(range(len(names)), names, rotation=35, ha="right", fontsize=7)
         ax.set_xlim(-0.5, len(names) - 0.5)
         ax.set_title(test, fontsize=9)
-        ax.set_ylabel("AP_small (seeds; mean, 95% CI)")
+        ax.set_ylabel(f"{METRICS[metric]} (seeds; mean, 95% CI)")
         ax.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -303,17 +336,16 @@ def _plot(summary: dict, path: Path) -> None:
 
 
 def ship_study(out: Path, dest: Path) -> Path:
-    """Copy a study's record to dest/<its name>: config.json, seeds.json/md/png, and of each finished run (its
-    evaluations all written) its train_config.json, log.csv and training.png and each evaluation's metrics.json
-    (no weights: the best seeds ship in detector/weights/).  A run still training is left out."""
+    """Copy a study's record to dest/<its name>: config.json, and of each finished run (its evaluations all
+    written) its train_config.json, log.csv and training.png and each evaluation's metrics.json (no weights: the
+    best seeds ship in detector/weights/); then seeds.json/md/png made from what was copied.  A run still
+    training is left out."""
     import shutil
 
     spec = read_study_spec(out)
     target = dest / out.name
     target.mkdir(parents=True, exist_ok=True)
-    for name in ("config.json", "seeds.json", "seeds.md", "seeds.png"):
-        if (out / name).is_file():
-            shutil.copyfile(out / name, target / name)
+    shutil.copyfile(out / "config.json", target / "config.json")
     for v in spec.variants:
         for seed in (s for s in spec.seeds if _job_done(spec, out, v, s)):
             pairs = [(spec.run_dir(out, v, seed) / n, spec.run_dir(target, v, seed) / n)
@@ -324,4 +356,5 @@ def ship_study(out: Path, dest: Path) -> Path:
                 if src.is_file():
                     dst.parent.mkdir(parents=True, exist_ok=True)
                     shutil.copyfile(src, dst)
+    write_tables(spec, target)
     return target

@@ -10,7 +10,16 @@ import pytest
 from scipy import stats
 
 from binpick.experiments.cli import main
-from binpick.experiments.seed_study import mean_interval, run_study, seeds_readme_table, welch_difference
+from binpick.experiments.seed_study import (
+    METRICS,
+    _metric,
+    headline_metric,
+    mean_interval,
+    measured_metrics,
+    run_study,
+    seeds_readme_table,
+    welch_difference,
+)
 from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_spec
 
 SPEC = """
@@ -44,6 +53,22 @@ def test_mean_interval_and_welch_match_the_textbook():
     assert welch_difference(a, b, lower_is_better=True)["verdict"] == "B better"  # an error: lower is better
     assert welch_difference([0.9, 0.8, 0.85], [0.86, 0.84, 0.85])["verdict"] == "inconclusive"
     assert welch_difference([0.9], [0.8, 0.7])["verdict"] == "inconclusive"  # one seed: no interval
+
+
+def test_a_metric_the_test_set_cannot_give_is_none_and_the_headline_falls_back_to_map50():
+    metrics = {"ap_small": float("nan"), "map50": 0.9, "at_threshold": {"f1": 0.8}}  # no part under 32 x 32 px
+    assert _metric(metrics, "ap_small") is None and _metric(metrics, "at_threshold.f1") == 0.8
+    assert _metric(metrics, "at_threshold.recall") is None  # an evaluation from before the key
+    assert mean_interval([None, None]) is None
+
+    def summary(ap_small):
+        return {"variants": {"a": {"summary": {"t": {k: mean_interval([0.5, 0.6]) for k in METRICS} | {
+            "ap_small": ap_small}}}, "b": {"summary": {}}}}
+
+    assert "ap_small" not in measured_metrics(summary(None)) and "at_threshold.f1" in measured_metrics(summary(None))
+
+    assert headline_metric(summary(None)) == "map50"
+    assert headline_metric(summary(mean_interval([0.5, 0.6]))) == "ap_small"
 
 
 def test_bad_specs_are_one_line_errors(tmp_path):
