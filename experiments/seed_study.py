@@ -309,7 +309,6 @@ def _plot(summary: dict, path: Path) -> None:
     from binpick.detector.plots import plt
 
     metric = headline_metric(summary)
-
     tests = [Path(t).name for t in summary["spec"]["tests"]]
     names = [n for n, v in summary["variants"].items() if v["seeds"]]
     fig, axes = plt.subplots(1, len(tests), figsize=(3.2 * len(tests) + 1, 4.4), squeeze=False)
