@@ -49,7 +49,7 @@ from binpick.experiments import results
 from binpick.experiments.metrics import wilson_interval
 from binpick.experiments.paired import paired_comparison
 from binpick.experiments.report import markdown_table
-from binpick.experiments.seed_study import mean_interval, study_results, welch_difference
+from binpick.experiments.seed_study_results import mean_interval, study_results, welch_difference
 from binpick.experiments.seed_study_spec import read_study_spec
 from binpick.sim import files
 from binpick.sim.errors import ConfigError

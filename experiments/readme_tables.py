@@ -232,7 +232,7 @@ def readme_table(dirs: list[Path], table: str, before: Path | None = None) -> st
             from binpick.experiments.fidelity import fidelity_table
 
             return fidelity_table(dirs[0])
-        from binpick.experiments.seed_study import seeds_readme_table
+        from binpick.experiments.seed_study_tables import seeds_readme_table
 
         return seeds_readme_table(dirs[0])
     if table in ("detection", "threshold"):

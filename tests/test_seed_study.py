@@ -10,17 +10,10 @@ import pytest
 from scipy import stats
 
 from binpick.experiments.cli import main
-from binpick.experiments.seed_study import (
-    METRICS,
-    _metric,
-    headline_metric,
-    mean_interval,
-    measured_metrics,
-    run_study,
-    seeds_readme_table,
-    welch_difference,
-)
+from binpick.experiments.seed_study import run_study
+from binpick.experiments.seed_study_results import METRICS, _metric, mean_interval, welch_difference
 from binpick.experiments.seed_study_spec import SeedStudySpec, Variant, read_spec
+from binpick.experiments.seed_study_tables import headline_metric, measured_metrics, seeds_readme_table
 
 SPEC = """
 data = ["{data}"]
