@@ -30,7 +30,8 @@ Verdicts.  A difference (the paper claims a direction): "reproduced" where the i
 paper's side (with ", smaller than the paper's" or ", larger" where it excludes the paper's figure too); "not
 reproduced" where it excludes 0 on the other side, or holds 0 but excludes the paper's figure (then the paper's
 size is ruled out); else "inconclusive", with the trials or seeds that would settle the observed difference
-(80% power, two-sided 5%).  A value: "reproduced" where the interval reaches the
+(80% power, two-sided 5%; "more than SETTLE_MOST seeds" where a study's difference is tiny against its spread).
+A value: "reproduced" where the interval reaches the
 paper's figure (or passes it on the better side), else "not reproduced".  A bound (`bound = "below"` or
 "above": the paper claims the figure is below or above paper_value, e.g. boxes smaller than the truth):
 "reproduced" where the whole interval is on that side, "not reproduced" where it is all on the other,
@@ -116,7 +117,10 @@ def _rows(text: str) -> list[dict]:
     return results.unique_trials(results.run_rows(_folder(text)))
 
 
-def _seeds_to_settle(effect: float, most: int = 1000) -> int | None:
+SETTLE_MOST = 1000  # seeds a side past which a study's difference is called beyond settling
+
+
+def _seeds_to_settle(effect: float, most: int = SETTLE_MOST) -> int | None:
     """Seeds a side at which a two-sample t test (two-sided 5%) finds a difference of `effect` standard deviations
     with 80% power (the noncentral t, not the normal approximation, which promises too few at a handful of seeds);
     None past `most`."""
@@ -147,8 +151,9 @@ def measure(source: dict) -> dict:
         a, b = (np.asarray([x for x in v if x is not None], float) for v in values)
         sd = math.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2) if len(a) > 1 and len(b) > 1 else None
         settle = _seeds_to_settle(abs(d["diff"]) / sd) if sd and d["diff"] else None
+        beyond = SETTLE_MOST if sd and d["diff"] and settle is None else None
         return {"value": d["diff"], "ci95": d["ci95"], "n": min(len(a), len(b)), "unit_n": "seeds",
-                "difference": True, "settle": settle, "p": d["p"]}
+                "difference": True, "settle": settle, "settle_beyond": beyond, "p": d["p"]}
     if kind == "run":
         rows = _rows(source["run"])
         if source.get("rows") == "bit-pick":
@@ -249,8 +254,11 @@ def verdict(claim: dict, m: dict) -> str:
             return "not reproduced (the other way)"
         if paper is not None and not lo <= paper <= hi:
             return "not reproduced (the paper's size is outside the interval)"
-        need = m.get("settle")
-        return f"inconclusive (about {need} {m['unit_n']} would settle it)" if need else "inconclusive"
+        if m.get("settle"):
+            return f"inconclusive (about {m['settle']} {m['unit_n']} would settle it)"
+        if m.get("settle_beyond"):  # a difference this small against its spread
+            return f"inconclusive (more than {m['settle_beyond']} {m['unit_n']} a side would be needed)"
+        return "inconclusive"
     if paper is None:
         return "no paper figure"
     if "bound" in claim:
