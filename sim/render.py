@@ -43,6 +43,9 @@ class SceneRenderer:
         self.depth_option.geomgroup[OCCLUDER_GROUP] = 0  # proposer reads the parts' true surfaces)
         self.depth_option.sitegroup[:] = 0
         self._mask_cache = None
+        # Without occlusion strips the depth pass draws the segmentation pass's geoms with its segment colours
+        # (mujoco.Renderer's depth mode renders in them): one render then gives both (depth_and_segmentation)
+        self._one_pass = not bool(np.any(m.geom_group == OCCLUDER_GROUP))
         self.geom_instance = np.full(scene.model.ngeom, -1, dtype=np.int32)
         self.flex_instance = np.full(max(scene.model.nflex, 1), -1, dtype=np.int32)
         for part in scene.parts:
@@ -92,6 +95,12 @@ class SceneRenderer:
                 raw = self.renderer.render()
         finally:
             flags[_SEGMENT], flags[_IDCOLOR] = saved
+        return self._instances(raw)
+
+    def _instances(self, raw: np.ndarray) -> np.ndarray:
+        """(H, W) int32 part instance per pixel of an (H, W, 3) uint8 image in segment-id colours of the scene as
+        updated (-1: background or no part)."""
+        scn = self.renderer.scene
         instance_of_segid = np.full(scn.ngeom + 1, -1, dtype=np.int32)  # index segid + 1; 0: background
         for j in range(scn.ngeom):
             g = scn.geoms[j]
@@ -109,6 +118,18 @@ class SceneRenderer:
         """(H, W) int32 part instance index per pixel, -1 where no part is seen."""
         self._update(camera)
         return self._segmentation()
+
+    def depth_and_segmentation(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
+        """depth(camera) and segmentation(camera), from one render pass where they can share it (no occlusion
+        strips in the scene: the colour buffer of the depth pass holds the segment colours), else from two."""
+        if not self._one_pass:
+            return self.depth(camera), self.segmentation(camera)
+        depth = self.depth(camera)
+        raw = np.empty((self.height, self.width, 3), np.uint8)
+        with timed("render"):  # the colour buffer the depth pass drew, read back, not drawn again
+            mujoco.mjr_readPixels(raw, None, self.renderer._rect, self.renderer._mjr_context)
+        # EGL, OSMesa and GLFW read bottom row first, as mujoco.Renderer flips them
+        return depth, self._instances(np.flipud(raw) if self.renderer._gl_context else raw)
 
     def _image_boxes(self, camera: str, instances) -> dict[int, np.ndarray]:
         """Conservative image box (x0, y0, x1, y1) of each part: its geoms' bounding spheres projected."""
@@ -182,7 +203,7 @@ class SceneRenderer:
 
     def frame(self, camera: str) -> Frame:
         """RGB, depth and segmentation of one camera, through the scene's sensor model."""
-        rgb, depth, seg, K = self.rgb(camera), self.depth(camera), self.segmentation(camera), self.intrinsics(camera)
+        rgb, (depth, seg), K = self.rgb(camera), self.depth_and_segmentation(camera), self.intrinsics(camera)
         sensor = self.scene.config.sensor
         if sensor.active:
             shiny_ids = [p.index for p in self.scene.parts if p.type.look.specular >= SHINY_SPECULAR]

@@ -78,3 +78,20 @@ def test_no_occlusion_keeps_the_recorded_config():
 def test_bad_occlusion_is_refused(scene_id, share, fragment):
     with pytest.raises(ConfigError, match=fragment):
         scene_config(scene_id).replace(occlusion=share)
+
+
+@pytest.mark.parametrize("scene_id,changes", [("bin-dense-v0", {}), ("heap-v0", {}),
+                                               ("bin-v0", {"occlusion": 0.5})])
+def test_one_pass_depth_and_segmentation_are_the_two_passes_bit_for_bit(scene_id, changes):
+    """A frame's depth and segmentation share one render where the scene has no strips; with strips (which the
+    depth camera does not see) they are two passes, and either way they are exactly the separate passes'."""
+    scene = _scene(scene_id, 2, **changes)
+    try:
+        r = scene.renderer
+        assert r._one_pass is not bool(changes)
+        depth, seg = r.depth_and_segmentation(scene.camera)
+        np.testing.assert_array_equal(depth, r.depth(scene.camera))
+        np.testing.assert_array_equal(seg, r.segmentation(scene.camera))
+        assert (seg >= 0).sum() > 100  # parts are seen
+    finally:
+        scene.close()
