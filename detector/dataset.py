@@ -194,9 +194,11 @@ def load_frame(root: Path, fid: str, rec: dict | None = None) -> Frame:
 
 # ---- exports ------------------------------------------------------------------------
 def _rle(mask: np.ndarray) -> dict:
+    """COCO's run-length encoding of an (H, W) bool mask (column-major runs); a mask that is the transpose of a
+    C-ordered array (as export_coco makes them) is encoded without a copy."""
     from faster_coco_eval.core import mask as mask_utils
 
-    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
+    rle = mask_utils.encode(np.asfortranarray(mask.view(np.uint8)))
     return {"size": [int(x) for x in rle["size"]], "counts": rle["counts"].decode("ascii")}
 
 
@@ -211,14 +213,15 @@ def export_coco(root: Path, split: str, ids: list[str]) -> dict:
         rec = read_record(root, fid)
         images.append({"id": image_id, "file_name": f"rgb/{fid}.png", "width": rec["width"], "height": rec["height"],
                        "frame": fid, "sequence": rec["sequence"]})
-        masks = read_image(root, "masks", fid).astype(np.int32) - 1
+        masks_T = np.ascontiguousarray(read_image(root, "masks", fid).T)  # (W, H): each (masks_T == i).T is
+        # column-major, as COCO's run-length encoding reads a mask; the ids are instance + 1, 0 for none
         K = np.array(rec["K"])
         for lab_d in rec["labels"]:
             if lab_d["box"] is None:
                 continue
             lab = label_from_record(lab_d)
             x0, y0, x1, y1 = lab.box
-            inst = masks == lab.instance
+            inst = (masks_T == lab.instance + 1).T
             if not lab_d["labeled"]:  # under 35% visible: an ignore region (a box there is no hit and no false box)
                 annotations.append({"id": len(annotations) + 1, "image_id": image_id, "category_id": lab.class_id + 1,
                                     "bbox": [x0, y0, x1 - x0, y1 - y0], "area": int(inst.sum()), "iscrowd": 1,
