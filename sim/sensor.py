@@ -55,8 +55,10 @@ def apply_sensor(rgb: np.ndarray, depth: np.ndarray, seg: np.ndarray, K: np.ndar
         level = rgb.astype(np.float32)
         sigma = (np.sqrt(config.rgb_noise**2 + config.rgb_shot * level) if config.rgb_shot  # read and shot noise,
                  else np.sqrt(np.float32(config.rgb_noise**2)))  # 8-bit levels (read noise alone: one sigma)
-        noisy = level + rng.standard_normal(rgb.shape).astype(np.float32) * sigma
-        rgb = np.clip(np.round(noisy), 0, 255).astype(np.uint8)
+        noisy = rng.standard_normal(rgb.shape).astype(np.float32)  # level + noise * sigma, in place
+        noisy *= sigma
+        noisy += level
+        rgb = np.clip(np.round(noisy, out=noisy), 0, 255, out=noisy).astype(np.uint8)
     valid = np.isfinite(depth) & (depth > 0)
     missing = np.zeros_like(valid)
     if config.edge_dropout:
