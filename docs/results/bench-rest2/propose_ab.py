@@ -1,30 +1,19 @@
 """Whole propose() beside its network (experiments/proposer_bench.py), the commit before and this tree,
-alternating, each in its own process:
+alternating, each in its own process
+(experiments/before_after.py says how to set up the commit before):
 
-    git worktree add /tmp/before COMMIT_BEFORE
-    mkdir -p /tmp/bp_before && ln -sfn /tmp/before /tmp/bp_before/binpick   # `import binpick` finds the old tree
     python docs/results/bench-rest2/propose_ab.py OUT_DIR [ROUNDS]
 
 writes OUT_DIR/propose.json (every run's rows) and propose.md (the table)."""
 
-import json
-import os
-import subprocess
 import sys
-from pathlib import Path
+
+from binpick.experiments import before_after
 
 SHIPPED = (("yolov8-n", "bin-dense-v0"), ("yolov8-p2-n", "bin-dense-v0"), ("soe-yolov8-n", "bin-dense-v0"),
            ("csam-yolo", "bits-v0"))
 CODE = ("import json; from binpick.experiments.proposer_bench import bench_proposers; "
         f"print(json.dumps(bench_proposers(shipped={SHIPPED!r})))")
-
-
-def measure(which: str) -> list[dict]:
-    env = dict(os.environ, MUJOCO_GL="egl")
-    if which == "before":
-        env["PYTHONPATH"] = "/tmp/bp_before"
-    text = subprocess.run([sys.executable, "-c", CODE], env=env, capture_output=True, text=True, check=True).stdout
-    return json.loads(text.strip().splitlines()[-1])
 
 
 def table(runs: dict, rounds: int) -> str:
@@ -43,19 +32,6 @@ def table(runs: dict, rounds: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> None:
-    out, rounds = Path(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else 2
-    out.mkdir(parents=True, exist_ok=True)
-    runs = {}
-    for r in range(1, rounds + 1):
-        for which in ("before", "after"):
-            runs[f"{which}{r}"] = measure(which)
-            print(which, r, [(x["proposer"], round(x["network_ms"]), round(x["propose_ms"]))
-                             for x in runs[f"{which}{r}"]], flush=True)
-    (out / "propose.json").write_text(json.dumps(runs, indent=1))
-    (out / "propose.md").write_text(table(runs, rounds))
-    print(table(runs, rounds))
-
-
 if __name__ == "__main__":
-    main()
+    before_after.main(CODE, "propose", table, lambda rows: [(x["proposer"], round(x["network_ms"]),
+                                                            round(x["propose_ms"])) for x in rows], sys.argv)
