@@ -150,8 +150,10 @@ def measure(source: dict) -> dict:
             return {"value": None, "ci95": None, "n": 0, "difference": True}
         a, b = (np.asarray([x for x in v if x is not None], float) for v in values)
         sd = math.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2) if len(a) > 1 and len(b) > 1 else None
-        settle = _seeds_to_settle(abs(d["diff"]) / sd) if sd and d["diff"] else None
-        beyond = SETTLE_MOST if sd and d["diff"] and settle is None else None
+        settle = beyond = None
+        if sd and d["diff"]:  # a spread to measure the difference against
+            settle = _seeds_to_settle(abs(d["diff"]) / sd)
+            beyond = None if settle else SETTLE_MOST
         return {"value": d["diff"], "ci95": d["ci95"], "n": min(len(a), len(b)), "unit_n": "seeds",
                 "difference": True, "settle": settle, "settle_beyond": beyond, "p": d["p"]}
     if kind == "run":
