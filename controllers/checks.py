@@ -41,11 +41,17 @@ class ContactMap:
         # (ngeom, ngeom) bool: robot geom a touching geom b is a collision (checked every control step)
         self.collides = (self.robot_geom[:, None] & self.env_geom[None, :]
                          & ~(self.finger_geom[:, None] & self.floor_geom[None, :]))
+        # the same, either way round, flat at a * ngeom + b: one lookup a contact
+        self._collides_flat = (self.collides | self.collides.T).ravel()
+        self._pair_stride = np.array([m.ngeom, 1], dtype=np.int32)
+        self._has_flex = m.nflex > 0
 
     def check_collision(self) -> None:
         """COLLISION where the robot touches the workcell (fingertips on its floors excepted)."""
-        g = _geom_pairs(self.scene.data)  # touching a soft part is allowed
-        for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
+        g = _geom_pairs(self.scene.data, self._has_flex)  # touching a soft part is allowed
+        if not self._collides_flat.take(g @ self._pair_stride).any():
+            return
+        for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):  # which contact, named the way round it was
             hit = self.collides[a, b]
             if hit.any():
                 k = int(np.argmax(hit))
@@ -59,25 +65,29 @@ class ContactMap:
         qpos = scene.data.qpos.copy()
         qpos[scene.arm_qadr] = q_arm
         self._scratch = contacts_at(scene.model, qpos, self._scratch)
-        g = _geom_pairs(self._scratch)
+        g = _geom_pairs(self._scratch, self._has_flex)
         return not any((self.robot_geom[a] & self.env_geom[b] & ~self.floor_geom[b]).any()
                        for a, b in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])))
 
     def pinched(self) -> set[int]:
         """Instances touched by both fingers now."""
-        g = _geom_pairs(self.scene.data)
-        finger, part = np.concatenate([g[:, 0], g[:, 1]]), self.part_of_geom[np.concatenate([g[:, 1], g[:, 0]])]
-        on_part = part >= 0
-        left = set(part[on_part & self.left_geom[finger]].tolist())
-        right = set(part[on_part & self.right_geom[finger]].tolist())
+        g = _geom_pairs(self.scene.data, self._has_flex)
+        left, right = set(), set()
+        for a, b in g[self.finger_geom.take(g).any(axis=1)].tolist():  # the few contacts of a finger
+            for finger, part in ((a, self.part_of_geom[b]), (b, self.part_of_geom[a])):
+                if part >= 0:
+                    if self.left_geom[finger]:
+                        left.add(int(part))
+                    elif self.right_geom[finger]:
+                        right.add(int(part))
         return left & right
 
 
-def _geom_pairs(d) -> np.ndarray:
+def _geom_pairs(d, has_flex: bool) -> np.ndarray:
     """(n, 2) geom ids of the contacts in MjData d between two geoms: a contact with a flex (a soft part), which
-    has no geom, is left out (filtered only where there is one: this runs every control step)."""
+    has no geom, is left out (looked for only in a model with a flex: this runs every control step)."""
     g = d.contact.geom[: d.ncon]
-    return g[(g >= 0).all(axis=1)] if d.ncon and g.min() < 0 else g
+    return g[(g >= 0).all(axis=1)] if has_flex and d.ncon and g.min() < 0 else g
 
 
 class Heights:

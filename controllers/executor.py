@@ -102,17 +102,17 @@ class GraspExecutor:
     def step(self, phase: Phase) -> None:
         """One control period of physics, then the checks: a blow-up, a collision, the phase's timeout,
         the hold being watched."""
-        m, d = self.scene.model, self.scene.data
+        m, d, name = self.scene.model, self.scene.data, phase.value
         try:
-            step_physics(m, d, self.n_sub, f"in {phase.value}")
-            check_simulation(m, d, f"in {phase.value}")
+            step_physics(m, d, self.n_sub, f"in {name}")
+            check_simulation(m, d, f"in {name}")
         except SimulationInvalid as e:
             raise Failure(Outcome.SIM_INVALID, str(e)) from None
         self.contacts.check_collision()
-        spent = self.phase_time.get(phase.value, 0.0) + self.n_sub * m.opt.timestep
-        self.phase_time[phase.value] = spent
+        spent = self.phase_time.get(name, 0.0) + self.n_sub * m.opt.timestep
+        self.phase_time[name] = spent
         if spent > self.config.phase_timeout_s:
-            raise Failure(Outcome.TIMEOUT, f"{phase.value} ran past {self.config.phase_timeout_s:.1f} s")
+            raise Failure(Outcome.TIMEOUT, f"{name} ran past {self.config.phase_timeout_s:.1f} s")
         if self.watch is not None:
             self.watch()
         if self.on_step is not None:

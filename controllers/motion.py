@@ -33,15 +33,15 @@ def min_jerk_rate(s: np.ndarray) -> np.ndarray:
     return 30 * s**2 - 60 * s**3 + 30 * s**4
 
 
-def path_at(s: float, s_grid: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """(J,) the path (N, J) at progress s, linear between its rows at s_grid (N,, increasing): np.interp of
-    every column, with its arithmetic (bit for bit), in one step."""
-    if s >= s_grid[-1]:
-        return path[-1].copy()
-    if s <= s_grid[0]:
-        return path[0].copy()
-    j = int(np.searchsorted(s_grid, s, side="right")) - 1
-    return (path[j + 1] - path[j]) / (s_grid[j + 1] - s_grid[j]) * (s - s_grid[j]) + path[j]
+def path_at(s: np.ndarray, s_grid: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """(M, J) the path (N, J) at progresses s (M,), linear between its rows at s_grid (N,, increasing):
+    np.interp of every column at every s, with its arithmetic (bit for bit), in one step."""
+    s = np.asarray(s, dtype=float)
+    j = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, len(s_grid) - 2)
+    q = (path[j + 1] - path[j]) / (s_grid[j + 1] - s_grid[j])[:, None] * (s - s_grid[j])[:, None] + path[j]
+    q[s >= s_grid[-1]] = path[-1]
+    q[s <= s_grid[0]] = path[0]
+    return q
 
 
 def min_jerk_duration(distance, speed, accel) -> float:
@@ -134,15 +134,9 @@ class Motion:
         joint_dist = np.abs(np.diff(path, axis=0)).sum(axis=0)
         duration = self.duration(dist, speed, joint_dist, accel=accel)
         steps = max(1, int(np.ceil(duration / self.config.control_dt)))
-        s_grid = np.linspace(0.0, 1.0, len(path))
-        slopes = np.diff(path, axis=0) / np.diff(s_grid)[:, None]  # dq/ds of each waypoint segment
         act = self.scene.arm_actuators
-        for k in range(1, steps + 1):
-            x = k / steps
-            s = float(min_jerk(np.array(x)))
-            q = path_at(s, s_grid, path)
-            q_dot = slopes[min(int(s * (len(path) - 1)), len(path) - 2)] * float(min_jerk_rate(np.array(x))) / duration
-            self.scene.data.ctrl[act] = q + self.lag_s * q_dot  # the servo lag fed forward
+        for ctrl in self._playback(path, steps, duration):
+            self.scene.data.ctrl[act] = ctrl
             self.step(phase)
         self.scene.data.ctrl[act] = path[-1]
         self.q_cmd = path[-1]
@@ -154,6 +148,19 @@ class Motion:
                 break
             self.step(phase)
             waited += self.config.control_dt
+
+    def _playback(self, path: np.ndarray, steps: int, duration: float) -> np.ndarray:
+        """(steps, J) the arm commands of playing `path` (N, J) back over `duration` s in `steps` control
+        steps: the path at the minimum-jerk progress of each step, plus the servo lag fed forward (its speed
+        along the path's segment there times the lag).  Each row is what path_at and the time law give for
+        that step alone, element for element."""
+        x = np.arange(1, steps + 1) / steps
+        s, rate = min_jerk(x), min_jerk_rate(x)
+        s_grid = np.linspace(0.0, 1.0, len(path))
+        slopes = np.diff(path, axis=0) / np.diff(s_grid)[:, None]  # dq/ds of each waypoint segment
+        q = path_at(s, s_grid, path)
+        segment = np.minimum((s * (len(path) - 1)).astype(int), len(path) - 2)
+        return q + self.lag_s * (slopes[segment] * rate[:, None] / duration)
 
     def fingers(self, phase: Phase, opening: float, duration: float) -> None:
         """Ramp the commanded finger opening to `opening` (m) at the finger speed, then hold it."""

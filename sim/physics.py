@@ -36,6 +36,6 @@ def check_simulation(m: mujoco.MjModel, d: mujoco.MjData, when: str) -> None:
     """Raise SimulationInvalid where the state is non-finite or MuJoCo warned (it then resets the state
     itself, which would otherwise pass for parts at rest)."""
     warnings = d.warning.number
-    if warnings.any() or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+    if np.count_nonzero(warnings) or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
         bad = [mujoco.mjtWarning(int(i)).name for i in np.flatnonzero(warnings)]
         raise SimulationInvalid(f"simulation unstable while {when}: {', '.join(bad) or 'non-finite state'}")

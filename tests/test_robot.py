@@ -76,6 +76,6 @@ def test_path_at_is_np_interp_of_every_joint():
     for _ in range(300):
         n = int(rng.integers(2, 30))
         s_grid, path = np.linspace(0.0, 1.0, n), rng.normal(size=(n, 6))
-        for s in np.concatenate([rng.uniform(-0.1, 1.1, 8), s_grid]):
-            want = np.array([np.interp(s, s_grid, path[:, j]) for j in range(6)])
-            assert np.array_equal(path_at(float(s), s_grid, path), want)
+        s = np.concatenate([rng.uniform(-0.1, 1.1, 8), s_grid, [0.0, 1.0]])
+        want = np.stack([np.interp(s, s_grid, path[:, j]) for j in range(6)], axis=1)
+        assert np.array_equal(path_at(s, s_grid, path), want)
