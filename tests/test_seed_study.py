@@ -82,6 +82,19 @@ def test_bad_specs_are_one_line_errors(tmp_path):
     assert main(["seeds", str(path), "--out", str(tmp_path / "out")]) == 2
 
 
+def test_every_shipped_spec_reads_and_builds_its_training_configs(tmp_path):
+    from binpick.experiments.seed_study_spec import STUDIES
+
+    names = sorted(p.stem for p in STUDIES.glob("*.toml"))
+    assert {"s0-seeds", "s3-c922", "s0-lambda3"} <= set(names)
+    for name in names:
+        spec = read_spec(STUDIES / f"{name}.toml")
+        configs = [spec.train_config(v, seed, tmp_path) for v in spec.variants for seed in spec.seeds]
+        assert len({c.out for c in configs}) == len(configs), name  # every run a folder of its own
+    lambdas = {v.name: v.soe.get("lambda_grasp", 1.0) for v in read_spec(STUDIES / "s0-lambda3.toml").variants}
+    assert sorted(lambdas.values()) == [1.0, 3.0, 10.0]
+
+
 def test_study_trains_every_seed_evaluates_and_resumes(tmp_path):
     from binpick.experiments.datagen import DatagenSpec, generate
     from binpick.sim.config import SceneConfig
