@@ -101,6 +101,42 @@ def test_fingers_into_the_tray_wall_is_a_collision(tray):
     wall = np.array([tray.cell.pick_centre[0] + tray.config.tray_size[0] / 2 + 0.002, 0.0, tray.cell.floor_z + 0.002])
     attempt = executor.execute(GraspPose(T_world_grasp=tool_down_pose(wall, np.pi / 2), width_m=0.006), None)
     assert attempt.outcome is Outcome.COLLISION, attempt
+    robot_side, wall_side = attempt.reason.split(" touched ")
+    assert executor.contacts.robot_geom[tray.model.geom(robot_side).id], attempt.reason  # the robot's named first
+    assert wall_side.startswith("tray_wall"), attempt.reason
+
+
+def _contacts_by_definition(contacts, d) -> tuple[bool, set[int]]:
+    """(whether the robot touches the workcell, the parts both fingers touch), read off the contact list one
+    contact at a time: what ContactMap's per-step checks must agree with."""
+    collision, left, right = False, set(), set()
+    for a, b in d.contact.geom[: d.ncon].tolist():
+        if a < 0 or b < 0:
+            continue
+        collision |= bool(contacts.collides[a, b] or contacts.collides[b, a])
+        for finger, other in ((a, b), (b, a)):
+            part = int(contacts.part_of_geom[other])
+            if part >= 0 and contacts.left_geom[finger]:
+                left.add(part)
+            if part >= 0 and contacts.right_geom[finger]:
+                right.add(part)
+    return collision, left & right
+
+
+def test_the_per_step_contact_checks_agree_with_their_definition(tray):
+    executor = GraspExecutor(tray, ArmIK(robot="ur5e"))
+    seen = []
+
+    def compare():
+        collision, pinched = _contacts_by_definition(executor.contacts, tray.data)
+        assert not collision  # check_collision let this step pass
+        assert executor.contacts.pinched() == pinched
+        seen.append(pinched)
+
+    obs, truth, _ = capture(tray)
+    row = act(tray, executor, Perception(obs, truth, [_oracle_best(tray)], 0.0), TrialRow(), on_step=compare)
+    assert row.outcome == "SUCCESS", row
+    assert any(seen) and not all(seen)  # the part was held for some steps, not for all
 
 
 def test_out_of_reach_pose_is_unreachable_and_an_impossible_one_ik_fail(tray):
