@@ -86,12 +86,12 @@ def test_every_shipped_spec_reads_and_builds_its_training_configs(tmp_path):
     from binpick.experiments.seed_study_spec import STUDIES
 
     names = sorted(p.stem for p in STUDIES.glob("*.toml"))
-    assert {"s0-seeds", "s3-c922", "s0-lambda3"} <= set(names)
+    assert {"s0-seeds", "s3-c922", "s0-lambda3-seeds"} <= set(names)
     for name in names:
         spec = read_spec(STUDIES / f"{name}.toml")
         configs = [spec.train_config(v, seed, tmp_path) for v in spec.variants for seed in spec.seeds]
         assert len({c.out for c in configs}) == len(configs), name  # every run a folder of its own
-    lambdas = {v.name: v.soe.get("lambda_grasp", 1.0) for v in read_spec(STUDIES / "s0-lambda3.toml").variants}
+    lambdas = {v.name: v.soe.get("lambda_grasp", 1.0) for v in read_spec(STUDIES / "s0-lambda3-seeds.toml").variants}
     assert sorted(lambdas.values()) == [1.0, 3.0, 10.0]
 
 
