@@ -43,10 +43,9 @@ def phases_plot(trials: list[dict], path: Path) -> bool:
             left += widths
     ax.invert_yaxis()
     ax.set(xlabel="simulated seconds (mean over the successful attempts)", title="where an attempt's time goes")
-    ax.legend(ncol=len(PHASES), fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), frameon=False)
+    ax.legend(ncol=4, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), frameon=False)
     ax.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, bbox_inches="tight")  # the figure grown to hold long run names and the legend below
     plt.close(fig)
     return True
 

@@ -1,4 +1,5 @@
 import json
+import os
 
 import pytest
 
@@ -75,9 +76,14 @@ def test_rows_hold_every_draw_and_report_breaks_a_run_down_by_light(tmp_path, ca
     table = capsys.readouterr().out.splitlines()
     assert [line.split(" | ")[2] for line in table[2:]] == ["1", "0.4"]  # one row per drawn level, brightest first
     assert any(r["success"] for r in rows)  # the report draws where the successful attempts' time went
+    (tmp_path / "rep").mkdir()
+    (tmp_path / "rep" / "old.md").write_text("a file of before")
+    os.utime(tmp_path / "rep" / "old.md", (0, 0))
     assert main(["report", str(tmp_path / "run"), "--out", str(tmp_path / "rep")]) == 0
     assert (tmp_path / "rep" / "phases.png").stat().st_size > 0
     assert "(phases.png)" in (tmp_path / "rep" / "report.md").read_text()
+    said = capsys.readouterr().out.splitlines()[-1]  # what it wrote, not what the folder held before
+    assert said == f"report in {tmp_path / 'rep'}/ (closed_loop.csv, failures.csv, phases.png, report.md)", said
 
 
 def test_a_second_run_on_the_same_folder_is_refused_and_rows_count_once(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from binpick.experiments.cli_options import out_path
@@ -52,6 +53,8 @@ def run(args) -> int:
         raise ConfigError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
     from binpick.experiments.report import write_report
 
+    started = time.time()
     print(write_report(args.dirs, args.out))
-    print(f"report in {args.out}/ (report.md, *.csv, pareto.png)")
+    written = sorted(p.name for p in args.out.iterdir() if p.is_file() and p.stat().st_mtime >= started - 1.0)
+    print(f"report in {args.out}/ ({', '.join(written)})")
     return 0
