@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from binpick.experiments.cli_options import out_path
@@ -53,8 +52,13 @@ def run(args) -> int:
         raise ConfigError("report needs --out FOLDER (or --table NAME, --by light, --ship DEST)")
     from binpick.experiments.report import write_report
 
-    started = time.time()
+    before = _file_stamps(args.out)
     print(write_report(args.dirs, args.out))
-    written = sorted(p.name for p in args.out.iterdir() if p.is_file() and p.stat().st_mtime >= started - 1.0)
+    written = sorted(name for name, stamp in _file_stamps(args.out).items() if before.get(name) != stamp)
     print(f"report in {args.out}/ ({', '.join(written)})")
     return 0
+
+
+def _file_stamps(folder: Path) -> dict[str, int]:
+    """{file name: modification time, ns} of the files in `folder` (none where it does not exist yet)."""
+    return {p.name: p.stat().st_mtime_ns for p in folder.iterdir() if p.is_file()} if folder.is_dir() else {}
