@@ -169,10 +169,12 @@ def check_proposer(name: str, kwargs: dict) -> tuple[Callable[..., Proposer], di
 
 def describe(proposer: Proposer) -> dict:
     """How a report names a proposer: its label (a learned model's variant and the modules it
-    lacks), the network's backend and, for trained models, the training recipe of its weights."""
+    lacks), the network's backend and, for trained models, the training recipe of its weights and the weights
+    file's SHA-256 (hex; "-" for a proposer without weights)."""
     name = getattr(proposer, "name", type(proposer).__name__)
     return {"proposer_label": getattr(proposer, "label", name),
-            "proposer_backend": getattr(proposer, "backend", "-"), "proposer_recipe": getattr(proposer, "recipe", "-")}
+            "proposer_backend": getattr(proposer, "backend", "-"), "proposer_recipe": getattr(proposer, "recipe", "-"),
+            "proposer_weights": getattr(proposer, "weights_sha256", "-")}
 
 
 def make_proposer(name: str, **options) -> Proposer:

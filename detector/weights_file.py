@@ -7,6 +7,8 @@ rectangle detector, detector.msgd); each network class names its format in WEIGH
 
 from __future__ import annotations
 
+import hashlib
+import io
 import platform
 import warnings
 from pathlib import Path
@@ -52,15 +54,17 @@ def save_weights(model: nn.Module, path: Path, extra: dict | None = None) -> Non
 
 
 def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
-    """The network of format `kind` a weights file describes, in eval mode, with `weights_extra`;
-    a missing, foreign, corrupt or other-kind file is a ValueError."""
+    """The network of format `kind` a weights file describes, in eval mode, with `weights_extra` and
+    `weights_sha256` (the file's SHA-256, hex: which file made a run's rows); a missing, foreign, corrupt or
+    other-kind file is a ValueError."""
     path = Path(path)
     if not path.is_file():
         raise WeightsError(f"no weights at {path}; train them with `binpick train` (see README)")
     try:
         with warnings.catch_warnings():  # torch warns about foreign pickles before refusing them: one line only
             warnings.simplefilter("ignore")
-            blob = torch.load(path, map_location="cpu", weights_only=True)
+            data = path.read_bytes()
+            blob = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for a damaged file
         raise WeightsError(f"{path} is not a readable weights file ({type(e).__name__})") from None
     builders = _builders()
@@ -82,4 +86,5 @@ def load_weights(path: Path, kind: str = YOLO) -> nn.Module:
     except (RuntimeError, TypeError, ValueError) as e:
         raise WeightsError(f"{path} does not fit its own config: {str(e).splitlines()[0]}") from None
     model.weights_extra = blob.get("extra", {})  # how it was trained: epoch, metrics, train_config
+    model.weights_sha256 = hashlib.sha256(data).hexdigest()
     return model.eval()

@@ -104,6 +104,27 @@ def claim_run_folder(out: Path, config: dict, resume: bool, what: str) -> None:
     write_json_atomic(path, current)
 
 
+PROPOSER_RECORD = "proposer.json"  # in a run folder: the proposer that wrote its rows (detector.proposer.describe)
+
+
+def keep_one_proposer(out: Path, description: dict, has_rows: bool) -> None:
+    """A run's rows come from one proposer: out/proposer.json records the description (label, backend, training
+    recipe, weights' SHA-256) of the run that wrote the first rows, and a run resumed with a proposer described
+    otherwise, the same name and options with another weights file behind them, is refused.  Rows without a record
+    (a folder from before it, or rebuilt from shipped rows) are checked against their summary.json where one is."""
+    path = out / PROPOSER_RECORD
+    if has_rows:
+        recorded = read_json(path, "a run's proposer record", hint="; move it away") if path.is_file() else \
+            {k: v for k, v in (read_json(out / "summary.json", "a run's summary") if (out / "summary.json").is_file()
+                               else {}).items() if k in description}
+        changed = [k for k in description if k in recorded and recorded[k] != description[k]]
+        if changed:
+            raise RunFolderError(f"{out} holds rows of another {changed[0].removeprefix('proposer_')} of this "
+                                 f"proposer ({recorded[changed[0]]!r}, now {description[changed[0]]!r}: its weights "
+                                 "file changed since?); use a new --out folder")
+    write_json_atomic(path, description)
+
+
 def packed_rows(path: Path) -> list[dict]:
     """The rows of a gzip-compressed JSON-lines file, as ship_run writes them."""
     return [json.loads(line) for line in gzip.decompress(path.read_bytes()).decode("utf-8").splitlines()

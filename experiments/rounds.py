@@ -210,6 +210,7 @@ def run_rounds(spec: RoundSpec, rounds: int, out: Path, workers: int = 1, resume
         proposer = make_proposer(spec.proposer, **spec.proposer_args)
         check_tool(proposer, spec.proposer, spec.scene_config.tool)
         done = {r["round"] for r in read_rounds(out)}
+        results.keep_one_proposer(out, describe(proposer), bool(done))
         todo = [i for i in range(rounds) if i not in done]
         video_dir = out / "videos" if video else None
         bar = None

@@ -214,6 +214,7 @@ def _run_locked(spec: TrialSpec, trials: int, out: Path, workers: int, progress:
     done = {r["trial"] for r in results.trial_rows(rows_path)}
     proposer = make_proposer(spec.proposer, **spec.proposer_args)  # the run's one (workers build their own)
     check_tool(proposer, spec.proposer, spec.scene_config.tool)
+    results.keep_one_proposer(out, describe(proposer), bool(done))
     warn_overlap(spec.proposer, proposer,
                  {scene_key(spec.scene, spec.scene_config): [spec.trial_seed(i) for i in range(trials)]})
     todo = [i for i in range(trials) if i not in done]

@@ -138,3 +138,48 @@ def test_a_worker_that_dies_ends_the_run_keeping_what_finished(tmp_path):
         run_trials(spec, 4, tmp_path / "run", workers=2, progress=False)
     rows = (tmp_path / "run" / "attempts.jsonl").read_text().splitlines()
     assert all(json.loads(r)["trial"] != 2 for r in rows)  # the dead worker's trial is not recorded
+
+
+def test_a_run_resumed_with_another_weights_file_behind_the_same_name_is_refused(tmp_path):
+    """The rows of one run come from one weights file: replacing the file between a killed run and its --resume
+    (as shipping a new best seed does) is refused with one line, and the unchanged file resumes."""
+    import torch
+
+    from binpick.detector.weights_file import WEIGHTS_DIR, load_weights, save_weights
+    from binpick.sim.errors import RunFolderError
+
+    weights = tmp_path / "w.pt"
+    weights.write_bytes((WEIGHTS_DIR / "yolov8-n.pt").read_bytes())
+    spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="yolov8-n",
+                     proposer_args={"weights": str(weights)})
+    out = tmp_path / "run"
+    run_trials(spec, 1, out, progress=False)
+    recorded = json.loads((out / "proposer.json").read_text())
+    assert recorded["proposer_weights"] == load_weights(weights).weights_sha256
+    assert json.loads((out / "summary.json").read_text())["proposer_weights"] == recorded["proposer_weights"]
+    net = load_weights(weights)
+    with torch.no_grad():
+        next(p for p in net.parameters()).add_(0.01)
+    save_weights(net, weights, net.weights_extra)  # the same name, recipe and options; other weights
+    with pytest.raises(RunFolderError, match=r"run holds rows of another weights of this proposer .*use a new --out"):
+        run_trials(spec, 2, out, resume=True, progress=False)
+    assert len((out / "attempts.jsonl").read_text().splitlines()) == 1  # nothing written by the refused run
+
+
+def test_rows_rebuilt_without_a_proposer_record_are_checked_against_their_summary(tmp_path):
+    """A folder rebuilt from shipped rows (config.json, attempts.jsonl and summary.json, no proposer.json) made by
+    another recipe of the proposer is refused; its own recipe resumes."""
+    from binpick.sim.errors import RunFolderError
+
+    spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="oracle")
+    out = tmp_path / "run"
+    run_trials(spec, 1, out, progress=False)
+    (out / "proposer.json").unlink()
+    summary = json.loads((out / "summary.json").read_text())
+    (out / "summary.json").write_text(json.dumps({**summary, "proposer_recipe": "12 epochs x 60 iters, seed 0"}))
+    with pytest.raises(RunFolderError, match=r"another recipe of this proposer \('12 epochs x 60 iters, seed 0', "
+                                             r"now '-'"):
+        run_trials(spec, 2, out, resume=True, progress=False)
+    (out / "summary.json").write_text(json.dumps(summary))
+    assert run_trials(spec, 2, out, resume=True, progress=False)["trials"] == 2
+    assert (out / "proposer.json").is_file()

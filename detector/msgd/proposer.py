@@ -27,6 +27,7 @@ class MSGDProposer:
         self.net = load_weights(Path(str(weights)) if weights is not None else WEIGHTS_DIR / "msgd.pt", MSGD)
         self.top, self.label, self.backend = top, self.net.cfg.label, "torch"
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
+        self.weights_sha256 = self.net.weights_sha256
 
     def reset(self, seed: int) -> None:
         pass

@@ -89,6 +89,7 @@ class YOLOProposer:
                  "INT8" if backend == "onnx-int8" else ""]
         self.label = label + "".join(f" ({n})" for n in notes if n)
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
+        self.weights_sha256 = self.net.weights_sha256
 
     def reset(self, seed: int) -> None:
         pass
