@@ -48,7 +48,8 @@ def test_a_quantized_network_that_strays_is_refused(calibration_set):
     dark = tuple((f // 16).astype(np.uint8) for f in real)  # ranges fitted to a dark scene: real frames saturate
     net = runner(load_weights(WEIGHTS_DIR / "yolov8-n.pt"), "onnx-int8",
                  Calibration(frames=dark * 6 + real[:2], source="dark frames"))
-    with pytest.raises(ConfigError, match=r"detections agree with FP32's on only .* use backend=onnx"):
+    with pytest.raises(ConfigError, match=r"detections agree with FP32.s on only .* use backend=onnx, or "
+                                          r"int8_tolerance=0\.\d+ to accept"):
         net(torch.zeros(1, 3, 480, 640))
 
 

@@ -185,6 +185,11 @@ def _grouped_convolutions(path: str) -> list[str]:
             and any(a.name == "group" and a.i > 1 for a in n.attribute)]
 
 
+def _looser(difference: float) -> str:
+    """The smallest tolerance, in steps of 0.01, that accepts `difference` (a share of detections)."""
+    return f"{np.ceil(100 * difference + 1e-9) / 100:g}"
+
+
 def _check(fp32: bytes, int8: bytes, shape: tuple[int, int, int, int], calibration: Calibration, session,
            cfg) -> None:
     """Refuse an INT8 model whose detections (at the default threshold) on the check frames agree with FP32's
@@ -206,4 +211,5 @@ def _check(fp32: bytes, int8: bytes, shape: tuple[int, int, int, int], calibrati
         raise ConfigError(f"backend=onnx-int8: the quantized network's detections agree with FP32's on only "
                           f"{100 * agree:.1f}% (int8_tolerance {calibration.tolerance:g}: at least "
                           f"{100 * (1 - calibration.tolerance):.0f}%) on {len(check)} frames of {calibration.source}; "
-                          "use backend=onnx, or more calibration frames")
+                          f"use backend=onnx, or int8_tolerance={_looser(1 - agree)} to accept that difference "
+                          "knowingly")
