@@ -102,9 +102,16 @@ def proposers(runs: list[dict]) -> str:
     return markdown_table(["proposer", *settings], [[n, *(cell.get((n, st), "-") for st in settings)] for n in names])
 
 
+def _differing(a: str, b: str) -> tuple[str, str]:
+    """The comma-separated parts of two recipes that differ ("seed 0", "seed 2"), each side's in order."""
+    pa, pb = a.split(", "), b.split(", ")
+    return ", ".join(x for x in pa if x not in pb) or a, ", ".join(x for x in pb if x not in pa) or b
+
+
 def pairs(runs: list[dict]) -> str:
     """Per scene, every two runs on the same trial seeds; a side is named by its proposer and, where the two
-    settings differ, its setting."""
+    settings differ, its setting (and where the two are one proposer's runs with two weights files, what differs in
+    their training recipes)."""
     head = ["scene", "A", "B", "trials", "success A - B", "95% CI (Newcombe, paired)", "McNemar exact p", "verdict"]
     rows = []
     for scene in dict.fromkeys(s["scene"] for s in runs):
@@ -115,6 +122,9 @@ def pairs(runs: list[dict]) -> str:
             same = a["setting"] == b["setting"]
             name_a, name_b = (_name(a), _name(b)) if same else \
                 (f"{_name(a)} `{a['setting']}`", f"{_name(b)} `{b['setting']}`")
+            if name_a == name_b:  # one proposer's two weights files: named by where their recipes differ
+                name_a, name_b = (f"{name_a} ({part})" for part in _differing(a.get("proposer_recipe", "-"),
+                                                                                b.get("proposer_recipe", "-")))
             verdict = {"A better": f"{name_a} better", "B better": f"{name_b} better"}.get(c["verdict"],
                                                                                             "inconclusive")
             rows.append([f"`{a['setting'] if same else scene}`", name_a, name_b, c["n"], f"{100 * c['diff']:+.1f} pts",
