@@ -112,11 +112,10 @@ def keep_one_proposer(out: Path, description: dict, has_rows: bool) -> None:
     recipe, weights' SHA-256) of the run that wrote the first rows, and a run resumed with a proposer described
     otherwise, the same name and options with another weights file behind them, is refused.  Rows without a record
     (a folder from before it, or rebuilt from shipped rows) are checked against their summary.json where one is."""
-    path = out / PROPOSER_RECORD
+    path, summary = out / PROPOSER_RECORD, out / "summary.json"
     if has_rows:
         recorded = read_json(path, "a run's proposer record", hint="; move it away") if path.is_file() else \
-            {k: v for k, v in (read_json(out / "summary.json", "a run's summary") if (out / "summary.json").is_file()
-                               else {}).items() if k in description}
+            read_json(summary, "a run's summary") if summary.is_file() else {}
         changed = [k for k in description if k in recorded and recorded[k] != description[k]]
         if changed:
             raise RunFolderError(f"{out} holds rows of another {changed[0].removeprefix('proposer_')} of this "

@@ -48,8 +48,8 @@ def test_a_quantized_network_that_strays_is_refused(calibration_set):
     dark = tuple((f // 16).astype(np.uint8) for f in real)  # ranges fitted to a dark scene: real frames saturate
     net = runner(load_weights(WEIGHTS_DIR / "yolov8-n.pt"), "onnx-int8",
                  Calibration(frames=dark * 6 + real[:2], source="dark frames"))
-    with pytest.raises(ConfigError, match=r"detections agree with FP32.s on only .* use backend=onnx, or "
-                                          r"int8_tolerance=0\.\d+ to accept"):
+    with pytest.raises(ConfigError, match=r"detections agree with FP32.s on only 0\.0% .* use backend=onnx, or "
+                                          r"int8_tolerance=1 to accept"):
         net(torch.zeros(1, 3, 480, 640))
 
 
@@ -105,3 +105,10 @@ def test_grouped_convolutions_stay_fp32():
     plain = [n for n in graph.node if n.op_type == "Conv" and n not in grouped]
     assert grouped and all(made_by.get(n.input[1]) != "DequantizeLinear" for n in grouped)
     assert plain and all(made_by.get(n.input[1]) == "DequantizeLinear" for n in plain)
+
+
+@pytest.mark.parametrize("agree, asked", [(0.922, "0.08"), (0.93, "0.07"), (0.0, "1")])
+def test_a_refusal_asks_for_the_smallest_tolerance_that_accepts(agree, asked):
+    from binpick.detector.yolo.int8 import _looser
+
+    assert _looser(1 - agree) == asked

@@ -148,8 +148,8 @@ def test_a_run_resumed_with_another_weights_file_behind_the_same_name_is_refused
     from binpick.detector.weights_file import WEIGHTS_DIR, load_weights, save_weights
     from binpick.sim.errors import RunFolderError
 
-    weights = tmp_path / "w.pt"
-    weights.write_bytes((WEIGHTS_DIR / "yolov8-n.pt").read_bytes())
+    weights, shipped = tmp_path / "w.pt", (WEIGHTS_DIR / "yolov8-n.pt").read_bytes()
+    weights.write_bytes(shipped)
     spec = TrialSpec(scene="bin-v0", scene_config=SceneConfig(parts=2, width=160, height=120), proposer="yolov8-n",
                      proposer_args={"weights": str(weights)})
     out = tmp_path / "run"
@@ -164,6 +164,8 @@ def test_a_run_resumed_with_another_weights_file_behind_the_same_name_is_refused
     with pytest.raises(RunFolderError, match=r"run holds rows of another weights of this proposer .*use a new --out"):
         run_trials(spec, 2, out, resume=True, progress=False)
     assert len((out / "attempts.jsonl").read_text().splitlines()) == 1  # nothing written by the refused run
+    weights.write_bytes(shipped)
+    assert run_trials(spec, 2, out, resume=True, progress=False)["trials"] == 2
 
 
 def test_rows_rebuilt_without_a_proposer_record_are_checked_against_their_summary(tmp_path):

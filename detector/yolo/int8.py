@@ -186,8 +186,9 @@ def _grouped_convolutions(path: str) -> list[str]:
 
 
 def _looser(difference: float) -> str:
-    """The smallest tolerance, in steps of 0.01, that accepts `difference` (a share of detections)."""
-    return f"{np.ceil(100 * difference + 1e-9) / 100:g}"
+    """The smallest tolerance, in steps of 0.01, that accepts `difference` (a share of detections, 0-1; rounded
+    to 1e-6 first, so that 1 - 0.93 asks for 0.07)."""
+    return f"{np.ceil(round(100 * difference, 4)) / 100:g}"
 
 
 def _check(fp32: bytes, int8: bytes, shape: tuple[int, int, int, int], calibration: Calibration, session,
