@@ -83,8 +83,9 @@ def test_the_bench_times_int8_without_training_frames():
     assert p["backend"] == "onnx-int8" and p["latency_ms_median"] > 0 and p["input"] == [64, 96]
 
 
-def test_grouped_convolutions_stay_fp32():
-    """ONNX Runtime's int8 grouped convolution is slower than FP32's here: S0's Sobel attention stays FP32."""
+def test_grouped_convolutions_and_the_first_stay_fp32():
+    """ONNX Runtime's int8 grouped convolution is slower than FP32's here: S0's Sobel attention stays FP32; so does
+    the convolution reading the image (quantized, it cost the boxes their tightness); every other one is int8."""
     import onnx
 
     from binpick.detector.yolo.config import ModelConfig
@@ -102,8 +103,10 @@ def test_grouped_convolutions_stay_fp32():
                                                   runner_.session, model.cfg)).graph
     made_by = {out: n.op_type for n in graph.node for out in n.output}
     grouped = [n for n in graph.node if n.op_type == "Conv" and any(a.name == "group" and a.i > 1 for a in n.attribute)]
-    plain = [n for n in graph.node if n.op_type == "Conv" and n not in grouped]
+    first = [n for n in graph.node if n.op_type == "Conv" and n.input[0] == "images"]
+    plain = [n for n in graph.node if n.op_type == "Conv" and n not in grouped and n not in first]
     assert grouped and all(made_by.get(n.input[1]) != "DequantizeLinear" for n in grouped)
+    assert len(first) == 1 and made_by.get(first[0].input[1]) != "DequantizeLinear"
     assert plain and all(made_by.get(n.input[1]) == "DequantizeLinear" for n in plain)
 
 

@@ -1,5 +1,6 @@
 """INT8 detectors: ONNX Runtime's static quantization of the exported network (QDQ, weights per channel as
-int8, activations as uint8, grouped convolutions left FP32), calibrated on training frames, and refused
+int8, activations as uint8, grouped convolutions and the first convolution left FP32), calibrated on training
+frames, and refused
 where it strays from FP32.
 
 Calibration takes the RGB frames of the `train` split of binpick datasets (`binpick datagen`), never test
@@ -29,7 +30,7 @@ CALIBRATION_FRAMES = 32
 CHECK_FRAMES = 8
 DEFAULT_TOLERANCE = 0.05  # at most this share of the detections may differ from FP32's
 MATCH_IOU = 0.5
-RECIPE = "qdq-u8s8-per-channel-fp32-grouped-conv"  # how the model is quantized (part of the cache key)
+RECIPE = "qdq-u8s8-per-channel-fp32-grouped-and-input-conv"  # how the model is quantized (part of the cache key)
 
 
 @dataclass(frozen=True)
@@ -137,7 +138,7 @@ def _quantize(fp32: bytes, shape: tuple[int, int, int, int], calibration: Calibr
         quant_pre_process(src, prepared)
         quantize_static(prepared, out, Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        nodes_to_exclude=_grouped_convolutions(prepared))
+                        nodes_to_exclude=_grouped_convolutions(prepared) + _input_convolutions(prepared))
         return Path(out).read_bytes()
 
 
@@ -183,6 +184,18 @@ def _grouped_convolutions(path: str) -> list[str]:
 
     return [n.name for n in onnx.load(path).graph.node if n.op_type == "Conv"
             and any(a.name == "group" and a.i > 1 for a in n.attribute)]
+
+
+def _input_convolutions(path: str) -> list[str]:
+    """Names of the convolutions that read the image itself: they stay FP32.  Quantized, the first convolution
+    cost the 30-epoch yolov8-p2-n 3.5 points of AP_small on bin-test200 (0.913 against FP32's 0.948: the boxes
+    lose their tightness); kept FP32, 0.5 (0.943), where the rest of the stem FP32 as well gave 0.944 and the head
+    or the neck FP32 0.916 and 0.913."""
+    import onnx
+
+    graph = onnx.load(path).graph
+    images = {i.name for i in graph.input}
+    return [n.name for n in graph.node if n.op_type == "Conv" and n.input and n.input[0] in images]
 
 
 def _looser(difference: float) -> str:
