@@ -122,9 +122,10 @@ def pairs(runs: list[dict]) -> str:
             same = a["setting"] == b["setting"]
             name_a, name_b = (_name(a), _name(b)) if same else \
                 (f"{_name(a)} `{a['setting']}`", f"{_name(b)} `{b['setting']}`")
-            if name_a == name_b:  # one proposer's two weights files: named by where their recipes differ
-                name_a, name_b = (f"{name_a} ({part})" for part in _differing(a.get("proposer_recipe", "-"),
-                                                                                b.get("proposer_recipe", "-")))
+            # one proposer's two weights files: each side named by where their recipes differ
+            recipes = a.get("proposer_recipe", "-"), b.get("proposer_recipe", "-")
+            if name_a == name_b and recipes[0] != recipes[1]:
+                name_a, name_b = (f"{name_a} ({part})" for part in _differing(*recipes))
             verdict = {"A better": f"{name_a} better", "B better": f"{name_b} better"}.get(c["verdict"],
                                                                                             "inconclusive")
             rows.append([f"`{a['setting'] if same else scene}`", name_a, name_b, c["n"], f"{100 * c['diff']:+.1f} pts",

@@ -1,7 +1,6 @@
 """INT8 detectors: ONNX Runtime's static quantization of the exported network (QDQ, weights per channel as
 int8, activations as uint8, grouped convolutions and the first convolution left FP32), calibrated on training
-frames, and refused
-where it strays from FP32.
+frames, and refused where it strays from FP32.
 
 Calibration takes the RGB frames of the `train` split of binpick datasets (`binpick datagen`), never test
 frames: the activation ranges are fitted to CALIBRATION_FRAMES of them, and the quantized network is then
@@ -118,6 +117,7 @@ def quantized_model(fp32: bytes, shape: tuple[int, int, int, int], calibration: 
 
 def _quantize(fp32: bytes, shape: tuple[int, int, int, int], calibration: Calibration) -> bytes:
     try:
+        import onnx
         from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
         from onnxruntime.quantization.shape_inference import quant_pre_process
     except ImportError:
@@ -136,9 +136,10 @@ def _quantize(fp32: bytes, shape: tuple[int, int, int, int], calibration: Calibr
         src, prepared, out = (os.path.join(tmp, n) for n in ("fp32.onnx", "prepared.onnx", "int8.onnx"))
         Path(src).write_bytes(fp32)
         quant_pre_process(src, prepared)
+        graph = onnx.load(prepared).graph
         quantize_static(prepared, out, Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        nodes_to_exclude=_grouped_convolutions(prepared) + _input_convolutions(prepared))
+                        nodes_to_exclude=_grouped_convolutions(graph) + _input_convolutions(graph))
         return Path(out).read_bytes()
 
 
@@ -176,24 +177,19 @@ def agreement(a, b, iou: float = MATCH_IOU) -> tuple[int, int, int]:
     return matched, len(a.scores), len(b.scores)
 
 
-def _grouped_convolutions(path: str) -> list[str]:
-    """Names of the grouped (depthwise) convolutions of an ONNX model: they stay FP32.  ONNX Runtime's int8
+def _grouped_convolutions(graph) -> list[str]:
+    """Names of the grouped (depthwise) convolutions of an ONNX graph: they stay FP32.  ONNX Runtime's int8
     grouped convolution is slower than its FP32 one on the CPUs measured here: quantizing soe-yolov8-n's one
     (the Sobel boundary attention) made the whole network 49.6 ms against 32.2 ms with it left out (FP32 42.1)."""
-    import onnx
-
-    return [n.name for n in onnx.load(path).graph.node if n.op_type == "Conv"
+    return [n.name for n in graph.node if n.op_type == "Conv"
             and any(a.name == "group" and a.i > 1 for a in n.attribute)]
 
 
-def _input_convolutions(path: str) -> list[str]:
+def _input_convolutions(graph) -> list[str]:
     """Names of the convolutions that read the image itself: they stay FP32.  Quantized, the first convolution
     cost the 30-epoch yolov8-p2-n 3.5 points of AP_small on bin-test200 (0.913 against FP32's 0.948: the boxes
     lose their tightness); kept FP32, 0.5 (0.943), where the rest of the stem FP32 as well gave 0.944 and the head
     or the neck FP32 0.916 and 0.913."""
-    import onnx
-
-    graph = onnx.load(path).graph
     images = {i.name for i in graph.input}
     return [n.name for n in graph.node if n.op_type == "Conv" and n.input and n.input[0] in images]
 
