@@ -48,8 +48,8 @@ def test_a_quantized_network_that_strays_is_refused(calibration_set):
     dark = tuple((f // 16).astype(np.uint8) for f in real)  # ranges fitted to a dark scene: real frames saturate
     net = runner(load_weights(WEIGHTS_DIR / "yolov8-n.pt"), "onnx-int8",
                  Calibration(frames=dark * 6 + real[:2], source="dark frames"))
-    with pytest.raises(ConfigError, match=r"detections agree with FP32.s on only 0\.0% .* use backend=onnx, or "
-                                          r"int8_tolerance=1 to accept"):
+    with pytest.raises(ConfigError, match=r"detections agree with FP32.s on only 0\.0% \(matched at IoU 0\.5-0\.95, "
+                                          r"averaged.* use backend=onnx, or int8_tolerance=1 to accept"):
         net(torch.zeros(1, 3, 480, 640))
 
 
@@ -108,6 +108,26 @@ def test_grouped_convolutions_and_the_first_stay_fp32():
     assert grouped and all(made_by.get(n.input[1]) != "DequantizeLinear" for n in grouped)
     assert len(first) == 1 and made_by.get(first[0].input[1]) != "DequantizeLinear"
     assert plain and all(made_by.get(n.input[1]) == "DequantizeLinear" for n in plain)
+
+
+def test_loose_boxes_do_not_agree(calibration_set):
+    """Boxes that all still overlap FP32's by IoU 0.5 but have lost their tightness (the fully quantized S0 trio's
+    failure) agree at IoU 0.5 and not over 0.5-0.95, which the check asks."""
+    from binpick.detector.yolo.infer import Detections
+    from binpick.detector.yolo.int8 import MATCH_IOUS, pair_overlaps, tight_agreement
+
+    frame = calibration_from_datasets(str(calibration_set)).frames[0]
+    exact = detect(make_proposer("yolov8-n", backend="onnx").runner, frame)
+    assert len(exact.scores) >= 5
+    centre, half = (exact.boxes[:, :2] + exact.boxes[:, 2:]) / 2, (exact.boxes[:, 2:] - exact.boxes[:, :2]) / 2
+    loose = Detections(boxes=np.hstack([centre - 1.2 * half, centre + 1.2 * half]), scores=exact.scores,
+                       classes=exact.classes, centers=exact.centers, reliability=exact.reliability)
+    overlaps, boxes = pair_overlaps(exact, loose), 2 * len(exact.scores)
+    assert agreement(exact, loose) == (len(exact.scores),) * 3  # every box pairs at IoU 0.5 ...
+    np.testing.assert_allclose(overlaps, 1 / 1.2 ** 2, rtol=1e-5)  # ... at IoU 0.69 (float32 boxes)
+    assert tight_agreement(overlaps, boxes) == pytest.approx(sum(t <= 1 / 1.2 ** 2 for t in MATCH_IOUS) / 10)  # 0.4
+    assert tight_agreement(pair_overlaps(exact, exact), boxes) == 1.0
+    assert tight_agreement([], 0) == 1.0
 
 
 @pytest.mark.parametrize("agree, asked", [(0.922, "0.08"), (0.93, "0.07"), (0.0, "1")])

@@ -5,8 +5,11 @@ frames, and refused where it strays from FP32.
 Calibration takes the RGB frames of the `train` split of binpick datasets (`binpick datagen`), never test
 frames: the activation ranges are fitted to CALIBRATION_FRAMES of them, and the quantized network is then
 compared with the FP32 one on CHECK_FRAMES more.  Where its detections there (at the default threshold)
-agree with FP32's less than 1 - `tolerance` (boxes of one class overlapping by IoU 0.5, paired; matched pairs
-over all boxes), the quantized model is refused with one line: never a silently worse detector.  The
+agree with FP32's less than 1 - `tolerance`, the quantized model is refused with one line: never a silently
+worse detector.  Agreement is matched pairs over all boxes (boxes of one class paired by IoU 0.5 or more),
+averaged over the IoU thresholds 0.50, 0.55, ..., 0.95 that a pair must reach to count, as COCO's mAP50-95
+averages them: a network whose boxes all still overlap FP32's by 0.5 but have lost their tightness is refused
+too (MATCH_IOUS).  The
 quantized model is cached (files.cache_dir("int8")), keyed by the exported FP32 model, the calibration
 frames, the input shape and the ONNX Runtime version.  Needs the `onnx` extra.
 """
@@ -28,7 +31,8 @@ from binpick.sim.errors import ConfigError, FileFormatError
 CALIBRATION_FRAMES = 32
 CHECK_FRAMES = 8
 DEFAULT_TOLERANCE = 0.05  # at most this share of the detections may differ from FP32's
-MATCH_IOU = 0.5
+MATCH_IOU = 0.5  # boxes pair from this overlap up
+MATCH_IOUS = (0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95)  # a pair counts at each one it reaches
 RECIPE = "qdq-u8s8-per-channel-fp32-grouped-and-input-conv"  # how the model is quantized (part of the cache key)
 
 
@@ -158,12 +162,12 @@ class _SessionNet:
         return [torch.from_numpy(o) for o in self.session.run(None, {"images": images.numpy()})]
 
 
-def agreement(a, b, iou: float = MATCH_IOU) -> tuple[int, int, int]:
-    """(matched, boxes of a, boxes of b): detections (infer.Detections) of the same class paired greedily,
-    best score first, where their boxes overlap by `iou` or more."""
+def pair_overlaps(a, b, iou: float = MATCH_IOU) -> list[float]:
+    """The IoU of each pair of detections (infer.Detections) of the same class, a's best score first, each paired
+    with the free box of b it overlaps most, by `iou` or more."""
     from binpick.detector.evaluation import box_iou
 
-    used, matched = set(), 0
+    used, overlaps = set(), []
     for i in np.argsort(-a.scores, kind="stable"):
         best, best_iou = None, iou
         for j in range(len(b.scores)):
@@ -173,8 +177,22 @@ def agreement(a, b, iou: float = MATCH_IOU) -> tuple[int, int, int]:
                     best, best_iou = j, overlap
         if best is not None:
             used.add(best)
-            matched += 1
-    return matched, len(a.scores), len(b.scores)
+            overlaps.append(float(best_iou))
+    return overlaps
+
+
+def agreement(a, b, iou: float = MATCH_IOU) -> tuple[int, int, int]:
+    """(matched, boxes of a, boxes of b): pair_overlaps' pairs."""
+    return len(pair_overlaps(a, b, iou)), len(a.scores), len(b.scores)
+
+
+def tight_agreement(overlaps, boxes: int) -> float:
+    """Matched pairs over all boxes (2 x pairs / boxes of both, 1 where neither has any), averaged over
+    MATCH_IOUS: a pair counts at each threshold its IoU reaches.  overlaps: pair_overlaps' IoUs."""
+    if not boxes:
+        return 1.0
+    overlaps = np.asarray(overlaps, dtype=float)
+    return float(np.mean([2 * np.count_nonzero(overlaps >= t) / boxes for t in MATCH_IOUS]))
 
 
 def _grouped_convolutions(graph) -> list[str]:
@@ -203,7 +221,7 @@ def _looser(difference: float) -> str:
 def _check(fp32: bytes, int8: bytes, shape: tuple[int, int, int, int], calibration: Calibration, session,
            cfg) -> None:
     """Refuse an INT8 model whose detections (at the default threshold) on the check frames agree with FP32's
-    less than 1 - tolerance (matched pairs over boxes, F1-like)."""
+    (tight_agreement) less than 1 - tolerance."""
     if calibration.tolerance == float("inf"):
         return
     from binpick.detector.yolo.infer import detect
@@ -211,15 +229,16 @@ def _check(fp32: bytes, int8: bytes, shape: tuple[int, int, int, int], calibrati
     rest = calibration.frames[CALIBRATION_FRAMES:CALIBRATION_FRAMES + CHECK_FRAMES]
     check = rest or calibration.frames[:CHECK_FRAMES]
     exact, quantized = _SessionNet(session(fp32), cfg), _SessionNet(session(int8), cfg)
-    matched = total = 0
+    overlaps, boxes = [], 0
     for frame in check:
         image = _fitted(frame, shape)
-        m, n_exact, n_int8 = agreement(detect(exact, image), detect(quantized, image))
-        matched, total = matched + m, total + n_exact + n_int8
-    agree = 2 * matched / total if total else 1.0
+        a, b = detect(exact, image), detect(quantized, image)
+        overlaps += pair_overlaps(a, b)
+        boxes += len(a.scores) + len(b.scores)
+    agree = tight_agreement(overlaps, boxes)
     if agree < 1.0 - calibration.tolerance:
         raise ConfigError(f"backend=onnx-int8: the quantized network's detections agree with FP32's on only "
-                          f"{100 * agree:.1f}% (int8_tolerance {calibration.tolerance:g}: at least "
-                          f"{100 * (1 - calibration.tolerance):.0f}%) on {len(check)} frames of {calibration.source}; "
-                          f"use backend=onnx, or int8_tolerance={_looser(1 - agree)} to accept that difference "
-                          "knowingly")
+                          f"{100 * agree:.1f}% (matched at IoU 0.5-0.95, averaged; int8_tolerance "
+                          f"{calibration.tolerance:g}: at least {100 * (1 - calibration.tolerance):.0f}%) on "
+                          f"{len(check)} frames of {calibration.source}; use backend=onnx, or "
+                          f"int8_tolerance={_looser(1 - agree)} to accept that difference knowingly")
