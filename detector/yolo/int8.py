@@ -119,7 +119,10 @@ def quantized_model(fp32: bytes, shape: tuple[int, int, int, int], calibration: 
     return model
 
 
-def _quantize(fp32: bytes, shape: tuple[int, int, int, int], calibration: Calibration) -> bytes:
+def _quantize(fp32: bytes, shape: tuple[int, int, int, int], calibration: Calibration, first_fp32: bool = True,
+              reduce_range: bool = False) -> bytes:
+    """The model quantized by RECIPE (the defaults); first_fp32=False quantizes the first convolution too, and
+    reduce_range gives weights 7 bits (as docs/results/int8/agreement.py compares)."""
     try:
         import onnx
         from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
@@ -141,9 +144,10 @@ def _quantize(fp32: bytes, shape: tuple[int, int, int, int], calibration: Calibr
         Path(src).write_bytes(fp32)
         quant_pre_process(src, prepared)
         graph = onnx.load(prepared).graph
+        first = _input_convolutions(graph) if first_fp32 else []
         quantize_static(prepared, out, Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        nodes_to_exclude=_grouped_convolutions(graph) + _input_convolutions(graph))
+                        reduce_range=reduce_range, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        nodes_to_exclude=_grouped_convolutions(graph) + first)
         return Path(out).read_bytes()
 
 

@@ -1,42 +1,25 @@
-"""The INT8 check's two measures on its own check frames, for the shipped S0 trio quantized by both recipes:
-every convolution but the grouped ones (the first recipe, which cost the 30-epoch weights 1.0-5.5 points of
-AP_small) and with the first convolution FP32 as well (binpick's).  Agreement at IoU 0.5 alone (the check
-until 2026-12-23) and averaged over IoU 0.5-0.95 (the check since), with the matched pairs' IoU.
+"""The INT8 check's two measures on its own check frames, for the shipped S0 trio quantized three ways: every
+convolution but the grouped ones int8 (the first recipe, which cost the 30-epoch weights 1.0-5.5 points of
+AP_small), with the first convolution FP32 as well (binpick's recipe), and every convolution int8 with 7-bit
+weights (ONNX Runtime's reduce_range, against the saturation of AVX2's u8 x s8 pair sums).  Agreement at IoU 0.5
+alone (the check until 2026-12-23) and averaged over IoU 0.5-0.95 (the check since), and the matched pairs' IoU.
 
 Run from the repository root, after the README's calibration datagen commands (runs/data/calib-SCENE):
     python docs/results/int8/agreement.py > docs/results/int8/agreement.txt
 """
 
-import hashlib
-
 import numpy as np
-import onnxruntime
 import torch
 
 from binpick.detector.proposer import make_proposer
 from binpick.detector.yolo import int8
 from binpick.detector.yolo.infer import detect
 from binpick.detector.yolo.onnx_backend import OnnxDetector, export_onnx
-from binpick.sim import files
 
 SHAPE = (1, 3, 480, 640)
-RECIPES = (("all but grouped convolutions int8", "qdq-u8s8-per-channel-fp32-grouped-conv", False),
-           ("first convolution FP32 too", int8.RECIPE, True))
-
-
-def quantized(fp32: bytes, calibration, recipe: str, first_fp32: bool) -> bytes:
-    """The cached model of `recipe` (as int8.quantized_model keys it), or quantized now."""
-    key = hashlib.sha256(b"".join([fp32, repr(SHAPE).encode(), calibration.digest().encode(),
-                                   onnxruntime.__version__.encode(), recipe.encode()])).hexdigest()[:32]
-    path = files.cache_dir("int8") / f"{key}.onnx"
-    if path.is_file():
-        return path.read_bytes()
-    keep = int8._input_convolutions
-    int8._input_convolutions = keep if first_fp32 else (lambda graph: [])
-    try:
-        return int8._quantize(fp32, SHAPE, calibration)
-    finally:
-        int8._input_convolutions = keep
+RECIPES = (("all but grouped convolutions int8", {"first_fp32": False}),
+           ("first convolution FP32 too (binpick's)", {}),
+           ("all but grouped int8, 7-bit weights", {"first_fp32": False, "reduce_range": True}))
 
 
 def main() -> None:
@@ -52,8 +35,8 @@ def main() -> None:
         net = make_proposer(name, backend="onnx").net
         fp32, sessions = export_onnx(net, SHAPE), OnnxDetector(net)
         exact = int8._SessionNet(sessions.session(fp32), net.cfg)
-        for label, recipe, first_fp32 in RECIPES:
-            model = int8._SessionNet(sessions.session(quantized(fp32, calibration, recipe, first_fp32)), net.cfg)
+        for label, options in RECIPES:
+            model = int8._SessionNet(sessions.session(int8._quantize(fp32, SHAPE, calibration, **options)), net.cfg)
             overlaps, boxes = [], 0
             for frame in check:
                 a, b = detect(exact, frame), detect(model, frame)
@@ -61,7 +44,7 @@ def main() -> None:
                 boxes += len(a.scores) + len(b.scores)
             print(f"| {name} | {label} | {boxes} | {2 * len(overlaps) / boxes:.3f} | "
                   f"{int8.tight_agreement(overlaps, boxes):.3f} | {np.median(overlaps):.3f} / "
-                  f"{np.percentile(overlaps, 10):.3f} |")
+                  f"{np.percentile(overlaps, 10):.3f} |", flush=True)
 
 
 if __name__ == "__main__":
