@@ -51,7 +51,8 @@ class YOLOProposer:
     weights: a weights file (default: the shipped detector/weights/NAME.pt, NAME the proposer's).  backend: "torch",
     "onnx" (ONNX Runtime, the `onnx` extra) or "onnx-int8" (quantized, detector/yolo/int8.py: calibration names
     binpick datasets whose train split calibrates it, comma-separated; int8_tolerance: the largest share of
-    its detections on training frames that may differ from FP32's).  conf, iou: score threshold and NMS IoU.
+    its detections on training frames that may differ from FP32's, averaged over IoU 0.5-0.95:
+    int8.tight_agreement).  conf, iou: score threshold and NMS IoU.
     min_reliability: S0's boundary-reliability gate (default: the model's, 0.42).
     grasp: the stage that turns a box into a grasp, "mask", "aspect" (S1) or "suction" (S2).
     min_confidence: the "suction" stage's pick threshold (S2: 0.8)."""
