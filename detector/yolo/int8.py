@@ -9,9 +9,8 @@ agree with FP32's less than 1 - `tolerance`, the quantized model is refused with
 worse detector.  Agreement is matched pairs over all boxes (boxes of one class paired by IoU 0.5 or more),
 averaged over the IoU thresholds 0.50, 0.55, ..., 0.95 that a pair must reach to count, as COCO's mAP50-95
 averages them: a network whose boxes all still overlap FP32's by 0.5 but have lost their tightness is refused
-too (MATCH_IOUS).  The
-quantized model is cached (files.cache_dir("int8")), keyed by the exported FP32 model, the calibration
-frames, the input shape and the ONNX Runtime version.  Needs the `onnx` extra.
+too (MATCH_IOUS).  The quantized model is cached (files.cache_dir("int8")), keyed by the exported FP32 model,
+the calibration frames, the input shape, the ONNX Runtime version and RECIPE.  Needs the `onnx` extra.
 """
 
 from __future__ import annotations
