@@ -19,15 +19,19 @@ from binpick.sim.observation import Observation
 
 MIN_PART_HEIGHT = 0.0007  # m above the support plane
 BLOCKED_FACTOR = 0.2  # the score of a grasp whose finger columns would hold the fingertips too high
+SLEEVE_CLASSES = ("ring_terminal", "fork_terminal")  # gripped by their crimp sleeve, the tallest part of them
+SLEEVE_SHARE = 0.3  # a sleeve: the highest 30% of its part's blob
 
 
-def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliability=None) -> list[GraspCandidate]:
+def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliability=None,
+               sleeves: bool = False) -> list[GraspCandidate]:
     """One grasp per box: the largest blob standing above the support plane (from depth) inside the box,
     the jaw across its principal axis at its centre, opened to its width.
 
     boxes: (N, 4) x0, y0, x1, y1 px.  scores: (N,) confidences.  classes: (N,) class ids of
     binpick.sim.catalog.CLASS_NAMES.  centres: (N, 2) px grasp centres to use instead of the blob's (S0's
-    learned centre), or None.  reliability: (N,) boundary quality in [0, 1], or None.  A grasp whose finger
+    learned centre), or None.  reliability: (N,) boundary quality in [0, 1], or None.  sleeves: a box of a
+    SLEEVE_CLASSES class is gripped at its sleeve instead (sleeve_centre; before `centres`).  A grasp whose finger
     columns hold something taller than the part scores a fifth (in a heap: anything that would keep the
     fingertips from reaching down the part's side, classical_proposer.grasp_blocked); boxes without a blob give none.
     Returns the candidates, highest score first."""
@@ -47,10 +51,16 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
         largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         if stats[largest, cv2.CC_STAT_AREA] < 3:
             continue
+        blob = labels == largest
         mask = np.zeros_like(fg)
-        mask[window] = labels == largest
+        mask[window] = blob
         g = mask_grasp(frame, height, mask, palm=heap)
-        u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None else (g.u, g.v)
+        if sleeves and CLASS_NAMES[int(cls)] in SLEEVE_CLASSES:
+            u, v = sleeve_centre(height[window], blob, window)
+        elif centres is not None:
+            u, v = float(centres[k][0]), float(centres[k][1])
+        else:
+            u, v = g.u, g.v
         washer = g.shape_class == "washer" or CLASS_NAMES[int(cls)] == "washer"
         blocked = grasp_blocked(frame, g, washer, window, heap)
         out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
@@ -60,3 +70,11 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
                                   class_id=int(cls), box=tuple(float(b) for b in box)))
     return sorted(out, key=lambda c: -c.score)
 
+
+def sleeve_centre(height: np.ndarray, blob: np.ndarray, window) -> tuple[float, float]:
+    """Image px (u, v) of a terminal's sleeve: the centroid of the highest SLEEVE_SHARE of its blob's pixels (the
+    crimp sleeve stands above the flat ring or fork).  height: (h, w) m above the support, of the image `window`
+    (rows, columns) holding the (h, w) bool `blob`."""
+    heights = height[blob]
+    vv, uu = np.nonzero(blob & (height >= np.percentile(heights, 100 * (1 - SLEEVE_SHARE))))
+    return float(uu.mean() + window[1].start), float(vv.mean() + window[0].start)

@@ -34,6 +34,7 @@ from binpick.sim.errors import ConfigError, NoGraspError
 from binpick.sim.observation import Observation
 
 GRASP_STAGES = ("mask", "aspect", "suction")
+TERMINAL_GRASPS = ("blob", "sleeve")  # where the mask stage grips a terminal
 
 
 def recipe(train: dict) -> str:
@@ -55,14 +56,22 @@ class YOLOProposer:
     int8.tight_agreement).  conf, iou: score threshold and NMS IoU.
     min_reliability: S0's boundary-reliability gate (default: the model's, 0.42).
     grasp: the stage that turns a box into a grasp, "mask", "aspect" (S1) or "suction" (S2).
-    min_confidence: the "suction" stage's pick threshold (S2: 0.8)."""
+    min_confidence: the "suction" stage's pick threshold (S2: 0.8).
+    terminals: where the "mask" stage grips a box the network calls a ring or fork terminal: "blob" (its blob's
+    centre, as for every part) or "sleeve" (its crimp sleeve, the highest part of the blob: box_grasps.sleeve_centre;
+    before S0's learned centre)."""
 
     def __init__(self, *, model: str, name: str | None = None, weights: str | None = None, conf: float = 0.25,
                  iou: float = 0.6, backend: str = "torch", min_reliability: float | None = None,
                  grasp: str = "mask", min_confidence: float = MIN_CONFIDENCE, calibration: str | None = None,
-                 int8_tolerance: float = DEFAULT_TOLERANCE) -> None:
+                 int8_tolerance: float = DEFAULT_TOLERANCE, terminals: str = "blob") -> None:
         if grasp not in GRASP_STAGES:
             raise ConfigError(f"unknown grasp stage {grasp!r}; valid: {', '.join(GRASP_STAGES)}")
+        if terminals not in TERMINAL_GRASPS:
+            raise ConfigError(f"unknown terminals={terminals!r}; valid: {', '.join(TERMINAL_GRASPS)}")
+        if terminals != "blob" and grasp != "mask":
+            raise ConfigError(f"terminals={terminals} is for the mask grasp stage, not grasp={grasp}")
+        self.terminals = terminals
         if not 0 <= conf < 1:
             raise ConfigError(f"conf must be in [0, 1), got {conf}")
         if not 0 < iou <= 1:
@@ -87,7 +96,8 @@ class YOLOProposer:
         notes = [f"{size[0]}x{size[1]} input" if size else "",
                  f"gate {min_reliability:g}" if min_reliability is not None else "",
                  f"picks above {min_confidence:g}" if grasp == "suction" and min_confidence != MIN_CONFIDENCE else "",
-                 "INT8" if backend == "onnx-int8" else ""]
+                 "INT8" if backend == "onnx-int8" else "",
+                 "terminals by the sleeve" if terminals == "sleeve" else ""]
         self.label = label + "".join(f" ({n})" for n in notes if n)
         self.recipe = recipe(self.net.weights_extra.get("train_config", {}))
         self.weights_sha256 = self.net.weights_sha256
@@ -112,7 +122,8 @@ class YOLOProposer:
         if self.grasp == "suction":
             return suction_grasps(frame, dets, self.min_confidence)
         centres = dets.centers if self.net.cfg.grasp_refinement else None  # S0 eq. 11: the learned centre
-        return box_grasps(frame, dets.boxes, dets.scores, dets.classes, centres, dets.reliability)
+        return box_grasps(frame, dets.boxes, dets.scores, dets.classes, centres, dets.reliability,
+                          sleeves=self.terminals == "sleeve")
 
 
 def aspect_grasps(frame: Observation, dets: Detections) -> list[GraspCandidate]:
