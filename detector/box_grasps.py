@@ -31,7 +31,7 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
     boxes: (N, 4) x0, y0, x1, y1 px.  scores: (N,) confidences.  classes: (N,) class ids of
     binpick.sim.catalog.CLASS_NAMES.  centres: (N, 2) px grasp centres to use instead of the blob's (S0's
     learned centre), or None.  reliability: (N,) boundary quality in [0, 1], or None.  sleeves: a box of a
-    SLEEVE_CLASSES class is gripped at its sleeve instead (sleeve_centre; before `centres`).  A grasp whose finger
+    SLEEVE_CLASSES class is gripped by its sleeve (sleeve_mask; `centres` do not apply to it).  A grasp whose finger
     columns hold something taller than the part scores a fifth (in a heap: anything that would keep the
     fingertips from reaching down the part's side, classical_proposer.grasp_blocked); boxes without a blob give none.
     Returns the candidates, highest score first."""
@@ -51,16 +51,11 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
         largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         if stats[largest, cv2.CC_STAT_AREA] < 3:
             continue
-        blob = labels == largest
+        sleeve = sleeves and CLASS_NAMES[int(cls)] in SLEEVE_CLASSES
         mask = np.zeros_like(fg)
-        mask[window] = blob
+        mask[window] = sleeve_mask(height[window], labels == largest) if sleeve else labels == largest
         g = mask_grasp(frame, height, mask, palm=heap)
-        if sleeves and CLASS_NAMES[int(cls)] in SLEEVE_CLASSES:
-            u, v = sleeve_centre(height[window], blob, window)
-        elif centres is not None:
-            u, v = float(centres[k][0]), float(centres[k][1])
-        else:
-            u, v = g.u, g.v
+        u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None and not sleeve else (g.u, g.v)
         washer = g.shape_class == "washer" or CLASS_NAMES[int(cls)] == "washer"
         blocked = grasp_blocked(frame, g, washer, window, heap)
         out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
@@ -71,10 +66,9 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
     return sorted(out, key=lambda c: -c.score)
 
 
-def sleeve_centre(height: np.ndarray, blob: np.ndarray, window) -> tuple[float, float]:
-    """Image px (u, v) of a terminal's sleeve: the centroid of the highest SLEEVE_SHARE of its blob's pixels (the
-    crimp sleeve stands above the flat ring or fork).  height: (h, w) m above the support, of the image `window`
-    (rows, columns) holding the (h, w) bool `blob`."""
-    heights = height[blob]
-    vv, uu = np.nonzero(blob & (height >= np.percentile(heights, 100 * (1 - SLEEVE_SHARE))))
-    return float(uu.mean() + window[1].start), float(vv.mean() + window[0].start)
+
+def sleeve_mask(height: np.ndarray, blob: np.ndarray) -> np.ndarray:
+    """A terminal's crimp sleeve, which stands above its flat ring or fork: the highest SLEEVE_SHARE of its (h, w)
+    bool `blob`'s pixels, by their (h, w) height above the support (m).  The mask stage grips it as a part of its
+    own: centred on it, the jaw across its axis, opened to its width."""
+    return blob & (height >= np.percentile(height[blob], 100 * (1 - SLEEVE_SHARE)))

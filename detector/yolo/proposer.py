@@ -58,8 +58,8 @@ class YOLOProposer:
     grasp: the stage that turns a box into a grasp, "mask", "aspect" (S1) or "suction" (S2).
     min_confidence: the "suction" stage's pick threshold (S2: 0.8).
     terminals: where the "mask" stage grips a box the network calls a ring or fork terminal: "blob" (its blob's
-    centre, as for every part) or "sleeve" (its crimp sleeve, the highest part of the blob: box_grasps.sleeve_centre;
-    before S0's learned centre)."""
+    centre, as for every part) or "sleeve" (its crimp sleeve, the highest part of the blob, gripped as a part of its
+    own: box_grasps.sleeve_mask; S0's learned centre does not apply to it)."""
 
     def __init__(self, *, model: str, name: str | None = None, weights: str | None = None, conf: float = 0.25,
                  iou: float = 0.6, backend: str = "torch", min_reliability: float | None = None,
