@@ -196,3 +196,37 @@ def test_support_plane_is_the_tray_floor(settled_scene):
     n, d = fit_support_plane(frame)
     assert n[2] > 0.9999  # the floor is level, and n points up towards the camera
     assert -d / n[2] == pytest.approx(settled_scene.cell.floor_z, abs=2e-4)  # ideal depth: the floor's own height
+
+
+def test_a_terminal_is_gripped_by_its_sleeve_where_asked():
+    """The fixture's ring and fork terminals are gripped by their crimp sleeve (the label's grasp point), which the
+    blob's own centre and axis miss: the mask stage with sleeves=True finds it from depth, with the jaw across it."""
+    from binpick.controllers.start_pose import make_scene
+    from binpick.detector.box_grasps import box_grasps
+    from binpick.sim.config import scene_config
+    from binpick.sim.observation import capture
+
+    scene = make_scene(scene_config("fixture-v0"))
+    try:
+        scene.reset(0)
+        observation, truth, _ = capture(scene)
+    finally:
+        scene.close()
+    labels = [lab for lab in truth.labels if lab.box is not None and "terminal" in lab.type_name]
+    assert len(labels) >= 2
+    boxes = np.array([lab.box for lab in labels], dtype=float)
+
+    def errors(sleeves):
+        """(centre px, jaw deg) of each terminal's grasp against its label's"""
+        out = []
+        for c in box_grasps(observation, boxes, np.ones(len(labels)), [lab.class_id for lab in labels],
+                            sleeves=sleeves):
+            lab = labels[int(np.argmin(np.abs(boxes - np.array(c.box)).sum(axis=1)))]
+            out.append((np.hypot(c.u - lab.center_uv[0], c.v - lab.center_uv[1]),
+                        np.degrees(angle_difference(c.angle, lab.angle))))
+        return np.array(out)
+
+    sleeve, blob = errors(True), errors(False)
+    assert len(sleeve) == len(blob) == len(labels)
+    assert sleeve[:, 0].max() < 2.0 and np.median(blob[:, 0]) > 8.0  # the blob's centre lies on the ring or fork
+    assert np.median(sleeve[:, 1]) < 5.0 < np.median(blob[:, 1])  # its axis is the whole part's, not the sleeve's
