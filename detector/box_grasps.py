@@ -66,7 +66,6 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
     return sorted(out, key=lambda c: -c.score)
 
 
-
 def sleeve_mask(height: np.ndarray, blob: np.ndarray) -> np.ndarray:
     """A terminal's crimp sleeve, which stands above its flat ring or fork: the highest SLEEVE_SHARE of its (h, w)
     bool `blob`'s pixels, by their (h, w) height above the support (m).  The mask stage grips it as a part of its
