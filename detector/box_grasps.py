@@ -51,12 +51,13 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
         largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         if stats[largest, cv2.CC_STAT_AREA] < 3:
             continue
-        sleeve = sleeves and CLASS_NAMES[int(cls)] in SLEEVE_CLASSES
+        class_name = CLASS_NAMES[int(cls)]
+        sleeve = sleeves and class_name in SLEEVE_CLASSES
         mask = np.zeros_like(fg)
         mask[window] = sleeve_mask(height[window], labels == largest) if sleeve else labels == largest
         g = mask_grasp(frame, height, mask, palm=heap)
         u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None and not sleeve else (g.u, g.v)
-        washer = g.shape_class == "washer" or CLASS_NAMES[int(cls)] == "washer"
+        washer = g.shape_class == "washer" or class_name == "washer"
         blocked = grasp_blocked(frame, g, washer, window, heap)
         out.append(GraspCandidate(u=u, v=v, angle=g.angle, width_px=g.width_px,
                                   score=float(score) * (BLOCKED_FACTOR if blocked else 1.0),

@@ -189,6 +189,19 @@ def agreement(a, b, iou: float = MATCH_IOU) -> tuple[int, int, int]:
     return len(pair_overlaps(a, b, iou)), len(a.scores), len(b.scores)
 
 
+def frame_overlaps(exact, quantized, frames) -> tuple[list[float], int]:
+    """pair_overlaps of two networks' detections (at the default threshold) over `frames` (RGB, at the networks'
+    input size), and how many boxes both found there: tight_agreement's two arguments."""
+    from binpick.detector.yolo.infer import detect
+
+    overlaps, boxes = [], 0
+    for frame in frames:
+        a, b = detect(exact, frame), detect(quantized, frame)
+        overlaps += pair_overlaps(a, b)
+        boxes += len(a.scores) + len(b.scores)
+    return overlaps, boxes
+
+
 def tight_agreement(overlaps, boxes: int) -> float:
     """Matched pairs over all boxes (2 x pairs / boxes of both, 1 where neither has any), averaged over
     MATCH_IOUS: a pair counts at each threshold its IoU reaches.  overlaps: pair_overlaps' IoUs."""
@@ -227,18 +240,10 @@ def _check(fp32: bytes, int8: bytes, shape: tuple[int, int, int, int], calibrati
     (tight_agreement) less than 1 - tolerance."""
     if calibration.tolerance == float("inf"):
         return
-    from binpick.detector.yolo.infer import detect
-
     rest = calibration.frames[CALIBRATION_FRAMES:CALIBRATION_FRAMES + CHECK_FRAMES]
     check = rest or calibration.frames[:CHECK_FRAMES]
     exact, quantized = _SessionNet(session(fp32), cfg), _SessionNet(session(int8), cfg)
-    overlaps, boxes = [], 0
-    for frame in check:
-        image = _fitted(frame, shape)
-        a, b = detect(exact, image), detect(quantized, image)
-        overlaps += pair_overlaps(a, b)
-        boxes += len(a.scores) + len(b.scores)
-    agree = tight_agreement(overlaps, boxes)
+    agree = tight_agreement(*frame_overlaps(exact, quantized, (_fitted(frame, shape) for frame in check)))
     if agree < 1.0 - calibration.tolerance:
         raise ConfigError(f"backend=onnx-int8: the quantized network's detections agree with FP32's on only "
                           f"{100 * agree:.1f}% (matched at IoU 0.5-0.95, averaged; int8_tolerance "

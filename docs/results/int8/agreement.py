@@ -13,7 +13,6 @@ import torch
 
 from binpick.detector.proposer import make_proposer
 from binpick.detector.yolo import int8
-from binpick.detector.yolo.infer import detect
 from binpick.detector.yolo.onnx_backend import OnnxDetector, export_onnx
 
 SHAPE = (1, 3, 480, 640)
@@ -37,11 +36,7 @@ def main() -> None:
         exact = int8._SessionNet(sessions.session(fp32), net.cfg)
         for label, options in RECIPES:
             model = int8._SessionNet(sessions.session(int8._quantize(fp32, SHAPE, calibration, **options)), net.cfg)
-            overlaps, boxes = [], 0
-            for frame in check:
-                a, b = detect(exact, frame), detect(model, frame)
-                overlaps += int8.pair_overlaps(a, b)
-                boxes += len(a.scores) + len(b.scores)
+            overlaps, boxes = int8.frame_overlaps(exact, model, check)
             print(f"| {name} | {label} | {boxes} | {2 * len(overlaps) / boxes:.3f} | "
                   f"{int8.tight_agreement(overlaps, boxes):.3f} | {np.median(overlaps):.3f} / "
                   f"{np.percentile(overlaps, 10):.3f} |", flush=True)
