@@ -26,11 +26,13 @@ Sources (paths relative to the repository root, each a shipped folder):
 - `evals`: several evals, or the folds of a cross-validation (each `binpick train --folds` run's fold.json):
   the mean with its t interval.
 
-Verdicts.  A difference (the paper claims a direction): "reproduced" where the interval excludes 0 on the
-paper's side (with ", smaller than the paper's" or ", larger" where it excludes the paper's figure too); "not
-reproduced" where it excludes 0 on the other side, or holds 0 but excludes the paper's figure (then the paper's
-size is ruled out); else "inconclusive", with the trials or seeds that would settle the observed difference
-(80% power, two-sided 5%; "more than SETTLE_MOST seeds" where a study's difference is tiny against its spread).
+Verdicts.  A difference (the paper claims a direction) is decided where its interval excludes 0 and, where the
+figure has a p-value, the p-value is under 0.05 (paired trials: McNemar's exact p can disagree with Newcombe's
+interval, experiments.paired).  Decided on the paper's side: "reproduced" (with ", smaller than the paper's" or
+", larger" where the interval excludes the paper's figure too); decided on the other side, or undecided with the
+paper's figure outside the interval (then the paper's size is ruled out): "not reproduced"; else "inconclusive",
+with the trials or seeds that would settle the observed difference (80% power, two-sided 5%; "more than
+SETTLE_MOST seeds" where a study's difference is tiny against its spread).
 A value: "reproduced" where the interval reaches the
 paper's figure (or passes it on the better side), else "not reproduced".  A bound (`bound = "below"` or
 "above": the paper claims the figure is below or above paper_value, e.g. boxes smaller than the truth):
@@ -48,7 +50,7 @@ from scipy import stats
 
 from binpick.experiments import results
 from binpick.experiments.metrics import wilson_interval
-from binpick.experiments.paired import paired_comparison
+from binpick.experiments.paired import ALPHA, paired_comparison
 from binpick.experiments.report import markdown_table
 from binpick.experiments.seed_study_results import mean_interval, study_results, welch_difference
 from binpick.experiments.seed_study_spec import read_study_spec
@@ -247,12 +249,13 @@ def verdict(claim: dict, m: dict) -> str:
     paper, sign = claim.get("paper_value"), 1 if claim.get("better", "higher") == "higher" else -1
     if m.get("difference"):
         claimed_side = sign if paper is None else (1 if paper > 0 else -1)
-        if (lo > 0 and claimed_side > 0) or (hi < 0 and claimed_side < 0):
+        decided = m.get("p") is None or m["p"] < ALPHA  # paired trials: McNemar's p agrees (experiments.paired)
+        if decided and ((lo > 0 and claimed_side > 0) or (hi < 0 and claimed_side < 0)):
             if paper is not None and not lo <= paper <= hi:  # the direction holds, the paper's size does not
                 return f"reproduced, {'smaller' if abs(paper) > max(abs(lo), abs(hi)) else 'larger'} than the " \
                        "paper's (its size is outside the interval)"
             return "reproduced"
-        if lo > 0 or hi < 0:
+        if decided and (lo > 0 or hi < 0):
             return "not reproduced (the other way)"
         if paper is not None and not lo <= paper <= hi:
             return "not reproduced (the paper's size is outside the interval)"

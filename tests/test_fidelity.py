@@ -34,6 +34,11 @@ def test_every_verdict_of_a_difference():
     assert verdict(up, _diff(-0.05, -0.09, -0.01)) == "not reproduced (the other way)"
     assert verdict(up, _diff(0.01, -0.03, 0.05)).startswith("not reproduced (the paper's size")
     assert verdict(up, _diff(0.04, -0.02, 0.12, settle=450)) == "inconclusive (about 450 trials would settle it)"
+    # paired trials whose interval excludes 0 while McNemar's p does not decide: neither way
+    undecided = verdict(up, _diff(0.08, 0.01, 0.12, p=0.125, settle=300))
+    assert undecided == "inconclusive (about 300 trials would settle it)"
+    assert verdict(up, _diff(-0.08, -0.12, -0.01, p=0.064)).startswith("not reproduced (the paper's size")
+    assert verdict(up, _diff(0.08, 0.01, 0.12, p=0.01)) == "reproduced"
     assert verdict(up, _diff(0.004, -0.12, 0.13, unit_n="seeds", settle=None, settle_beyond=1000)) == (
         "inconclusive (more than 1000 seeds a side would be needed)")
     down = {"paper_value": -2.4, "better": "lower"}
