@@ -67,9 +67,10 @@ def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
     wide = paired_comparison(rows([True] * 70 + [False] * 30), rows([False] * 70 + [True] * 30))
     assert wide["verdict"] == "A better" and wide["mcnemar_p"] < 0.05
     # 4 to 0 of 40: Newcombe's interval excludes 0, McNemar's exact p is 2 / 2**4 = 0.125: no side is better.
-    few = paired_comparison(rows([True] * 30 + [True] * 4 + [False] * 6), rows([True] * 30 + [False] * 4 + [False] * 6))
+    four, none = rows([True] * 30 + [True] * 4 + [False] * 6), rows([True] * 30 + [False] * 4 + [False] * 6)
+    few = paired_comparison(four, none)
     assert few["ci95"][0] > 0 and few["mcnemar_p"] == pytest.approx(0.125) and few["verdict"] == "inconclusive"
-    assert paired_comparison(b, a)["verdict"] == paired_comparison(a, b)["verdict"] == "inconclusive"
+    assert paired_comparison(none, four)["ci95"][1] < 0 and paired_comparison(none, four)["verdict"] == "inconclusive"
     with pytest.raises(ValueError, match="share no trial"):
         paired_comparison(a, [{"trial": 0, "seed": 1, "success": True}])
 

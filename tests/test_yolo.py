@@ -171,6 +171,15 @@ def test_each_s0_lambda_weighs_its_own_loss_term():
         SOEConfig(lambda_grasp=-1.0)
 
 
+def test_a_label_names_the_loss_weights_set_away_from_their_defaults():
+    # two trainings that differ only in lambda_3 (s0-lambda3-seeds) must not write rows under one label
+    assert ModelConfig(variant="soe-yolov8").label == "soe-yolov8-n"
+    assert ModelConfig(variant="soe-yolov8", soe=SOEConfig(lambda_grasp=10.0)).label == "soe-yolov8-n lambda_grasp=10"
+    both = ModelConfig(variant="soe-yolov8", soe=SOEConfig(fusion=False, lambda_grasp=3.0, kappa=0.2))
+    assert both.label == "soe-yolov8-n w/o fusion; kappa=0.2, lambda_grasp=3"
+    assert ModelConfig(variant="soe-yolov8", soe=SOEConfig(lambda_grasp=1.0)).label == "soe-yolov8-n"
+
+
 MODULE_SWITCHES = ["p2", "fusion", "boundary_attention", "scale_calibration", "reliability_head", "grasp_refinement"]
 
 

@@ -113,12 +113,17 @@ class ModelConfig:
 
     @property
     def label(self) -> str:
-        """The name, plus the S0 modules switched off ("soe-yolov8-n w/o fusion, p2")."""
+        """The name, plus the S0 modules switched off and the numeric options set away from their defaults, so
+        that two trainings' rows read apart: "soe-yolov8-n w/o fusion, p2", "soe-yolov8-n lambda_grasp=10",
+        "soe-yolov8-n w/o fusion; lambda_grasp=3"."""
         if self.soe is None:
             return self.name
-        off = [f.name for f in dataclasses.fields(SOEConfig)
-               if f.type in (bool, "bool") and not getattr(self.soe, f.name)]
-        return f"{self.name} w/o {', '.join(off)}" if off else self.name
+        fields = dataclasses.fields(SOEConfig)
+        off = [f.name for f in fields if f.type in (bool, "bool") and not getattr(self.soe, f.name)]
+        weights = [f"{f.name}={getattr(self.soe, f.name):g}" for f in fields
+                   if f.type in (float, "float") and getattr(self.soe, f.name) != f.default]
+        parts = ([f"w/o {', '.join(off)}"] if off else []) + ([", ".join(weights)] if weights else [])
+        return f"{self.name} {'; '.join(parts)}" if parts else self.name
 
     @property
     def has_p2(self) -> bool:
