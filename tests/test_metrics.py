@@ -70,7 +70,8 @@ def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
     four, none = rows([True] * 30 + [True] * 4 + [False] * 6), rows([True] * 30 + [False] * 4 + [False] * 6)
     few = paired_comparison(four, none)
     assert few["ci95"][0] > 0 and few["mcnemar_p"] == pytest.approx(0.125) and few["verdict"] == "inconclusive"
-    assert paired_comparison(none, four)["ci95"][1] < 0 and paired_comparison(none, four)["verdict"] == "inconclusive"
+    reversed_ = paired_comparison(none, four)
+    assert reversed_["ci95"][1] < 0 and reversed_["verdict"] == "inconclusive"
     with pytest.raises(ValueError, match="share no trial"):
         paired_comparison(a, [{"trial": 0, "seed": 1, "success": True}])
 

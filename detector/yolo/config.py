@@ -120,9 +120,9 @@ class ModelConfig:
             return self.name
         fields = dataclasses.fields(SOEConfig)
         off = [f.name for f in fields if f.type in (bool, "bool") and not getattr(self.soe, f.name)]
-        weights = [f"{f.name}={getattr(self.soe, f.name):g}" for f in fields
-                   if f.type in (float, "float") and getattr(self.soe, f.name) != f.default]
-        parts = ([f"w/o {', '.join(off)}"] if off else []) + ([", ".join(weights)] if weights else [])
+        moved = [f"{f.name}={getattr(self.soe, f.name):g}" for f in fields
+                 if f.type in (float, "float") and getattr(self.soe, f.name) != f.default]
+        parts = ([f"w/o {', '.join(off)}"] if off else []) + ([", ".join(moved)] if moved else [])
         return f"{self.name} {'; '.join(parts)}" if parts else self.name
 
     @property
