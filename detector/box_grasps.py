@@ -14,6 +14,7 @@ from binpick.detector.classical_proposer import (
     mask_grasp,
     support_heights,
 )
+from binpick.detector.order_statistics import quantile
 from binpick.sim.classes import CLASS_NAMES
 from binpick.sim.observation import Observation
 
@@ -55,7 +56,7 @@ def box_grasps(frame: Observation, boxes, scores, classes, centres=None, reliabi
         sleeve = sleeves and class_name in SLEEVE_CLASSES
         mask = np.zeros_like(fg)
         mask[window] = sleeve_mask(height[window], labels == largest) if sleeve else labels == largest
-        g = mask_grasp(frame, height, mask, palm=heap)
+        g = mask_grasp(frame, height, mask, palm=heap, within=window)
         u, v = (float(centres[k][0]), float(centres[k][1])) if centres is not None and not sleeve else (g.u, g.v)
         washer = g.shape_class == "washer" or class_name == "washer"
         blocked = grasp_blocked(frame, g, washer, window, heap)
@@ -71,4 +72,4 @@ def sleeve_mask(height: np.ndarray, blob: np.ndarray) -> np.ndarray:
     """A terminal's crimp sleeve, which stands above its flat ring or fork: the highest SLEEVE_SHARE of its (h, w)
     bool `blob`'s pixels, by their (h, w) height above the support (m).  The mask stage grips it as a part of its
     own: centred on it, the jaw across its axis, opened to its width."""
-    return blob & (height >= np.percentile(height[blob], 100 * (1 - SLEEVE_SHARE)))
+    return blob & (height >= quantile(height[blob], 100 * (1 - SLEEVE_SHARE)))

@@ -20,9 +20,10 @@ import numpy as np
 
 from binpick.detector.candidates import GraspCandidate
 from binpick.detector.classical.angle import pca_angle_of
-from binpick.detector.classical.support import fill_dropout_holes, fit_support_plane, height_map
+from binpick.detector.classical.support import filled_window, fit_support_plane, height_map
 from binpick.detector.footprint import column_tops_many, palm_clearance
 from binpick.detector.lifting import LiftConfig
+from binpick.detector.order_statistics import median
 from binpick.sim.camera import backproject, horizontal_axes
 from binpick.sim.catalog import CLASS_NAMES
 from binpick.sim.errors import ConfigError
@@ -68,11 +69,11 @@ class ClassicalProposer:
             touches_tall = (cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0) & tall
             if touches_tall.any():
                 continue  # the foot of a tray wall, seen in perspective
-            g = mask_grasp(frame, height, mask, palm=heap)
             window = (slice(int(y), int(y + h)), slice(int(x), int(x + w)))
+            g = mask_grasp(frame, height, mask, palm=heap, within=window)
             blocked = grasp_blocked(frame, g, g.shape_class == "washer", window, heap)
             # in a heap the highest part first (the least covered); else the largest blob
-            score = (0.2 if blocked else 1.0) + (float(np.median(height[mask])) if heap else 1e-4 * area)
+            score = (0.2 if blocked else 1.0) + (float(median(height[mask])) if heap else 1e-4 * area)
             approach = surface_approach(frame, mask, g.shape_class == "washer", max_tilt) if max_tilt > 0 else None
             out.append(GraspCandidate(u=g.u, v=g.v, angle=g.angle, width_px=g.width_px, score=score,
                                       class_id=CLASS_NAMES.index(g.shape_class),
@@ -127,7 +128,7 @@ def grasp_blocked(frame: Observation, g: MaskGrasp, washer: bool, window, heap: 
     else:
         depth = frame.depth[window]
         valid = depth[np.isfinite(depth) & (depth > 0)]
-        bite = 0.5 * g.width_px * float(np.median(valid)) / frame.K[0, 0] if valid.size else HEAP_BITE_M
+        bite = 0.5 * g.width_px * float(median(valid)) / frame.K[0, 0] if valid.size else HEAP_BITE_M
     return g.surface_clearance < bite + LiftConfig().tip_clearance or g.palm_clearance < 0.0
 
 
@@ -152,17 +153,16 @@ def surface_approach(frame: Observation, mask: np.ndarray, disc: bool, max_tilt_
 
 def support_heights(frame: Observation, seed: int = 0) -> np.ndarray:
     """(H, W) height of every pixel above the fitted support plane, m (0 without depth)."""
-    return np.nan_to_num(height_map(frame, fit_support_plane(frame, seed=seed)), nan=0.0)
+    return height_map(frame, fit_support_plane(frame, seed=seed), missing=0.0)
 
 
-def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray, palm: bool = False) -> MaskGrasp:
-    """Centre, PCA axis, width profile and shape class of a part's mask (holes that are only missing depth
-    filled first); the jaw across the axis (any of FREE_ANGLES for a part with a hole), picked for the most
-    finger clearance; with `palm`, the palm's clearance at that jaw too."""
-    mask = fill_dropout_holes(mask, frame.depth)
-    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
-    window = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))  # the mask's box, 1 px wider
-    sub = mask[window]
+def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray, palm: bool = False,
+               within: tuple[slice, slice] | None = None) -> MaskGrasp:
+    """Centre, PCA axis, width profile and shape class of a part's (H, W) bool mask (holes that are only missing
+    depth filled first); the jaw across the axis (any of FREE_ANGLES for a part with a hole), picked for the most
+    finger clearance; with `palm`, the palm's clearance at that jaw too.  within: the image window (rows, columns
+    slices) known to hold every pixel of the mask, so that only it is searched (None: the whole image)."""
+    sub, window = filled_window(mask, frame.depth, within)  # the mask's box, 1 px wider
     vv, uu = np.nonzero(sub)
     vv, uu = vv + window[0].start, uu + window[1].start  # image px, in the order a full-image scan gives
     u, v = float(uu.mean()), float(vv.mean())
@@ -183,14 +183,14 @@ def mask_grasp(frame: Observation, height: np.ndarray, mask: np.ndarray, palm: b
     width_px = float(widths.max())
     if has_hole:
         cls = "washer"
-    elif length > 1.6 * width_px and widths.max() > 1.25 * np.median(widths):
+    elif length > 1.6 * width_px and widths.max() > 1.25 * median(widths):
         cls = "screw"
     else:
         cls = "pin"
-    depth_c = float(np.median(frame.depth[window][sub]))
+    depth_c = float(median(frame.depth[window][sub]))
     centre = backproject(np.array([[u, v]]), np.array([depth_c]), frame.K, frame.T_world_camera)[0]
     heights = height[window][sub]
-    part_top_z = centre[2] + float(heights.max() - np.median(heights))  # centre lies on the median surface
+    part_top_z = centre[2] + float(heights.max() - median(heights))  # centre lies on the median surface
     angles = FREE_ANGLES if has_hole else np.array([(axis + np.pi / 2) % np.pi])
     inner = width_px * depth_c / frame.K[0, 0] / 2 + JAW_MARGIN_M - 0.002
     jaws = horizontal_axes((u, v), angles, depth_c, frame.K, frame.T_world_camera)

@@ -8,9 +8,11 @@ where they really stand.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from binpick.sim.camera import backproject, project
+from binpick.detector.order_statistics import quantile
+from binpick.sim.camera import project
 from binpick.sim.observation import Observation
 from binpick.sim.robot import PALM_ABOVE_TIP_M, PALM_M
 
@@ -48,8 +50,8 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
                      across: float, approach: np.ndarray | None = None) -> np.ndarray:
     """column_tops for several jaw axes about one centre: (A, 2) tops (+jaw finger, -jaw finger) for jaws (A, 3).
 
-    Each column keeps the pixels of its own window (the bounding box of its prism, COLUMN_HEIGHT tall, in the
-    image), as one column alone would; the depth of the windows' union is lifted to world points once."""
+    Each column lifts the depth pixels of its own window (the bounding box of its prism, COLUMN_HEIGHT tall, in
+    the image) to world points and keeps those inside its rectangle (_window_tops, compiled)."""
     up = np.array([0.0, 0.0, 1.0]) if approach is None else -np.asarray(approach, dtype=float)
     H, W = frame.shape
     side_axes = _cross(up, jaws)  # (A, 3)
@@ -61,41 +63,10 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
     uv, _ = project(corners, frame.K, frame.T_world_camera)
     uv = uv.reshape(-1, 8, 2)  # the image corners of each column's prism, (A * 2, 8, 2)
     lo, hi = np.floor(uv.min(axis=1)).astype(int), np.ceil(uv.max(axis=1)).astype(int)
-    windows = [(max(a, 0), max(b, 0), min(c, W - 1), min(d, H - 1)) for (a, b), (c, d) in zip(lo, hi, strict=True)]
+    windows = np.concatenate([np.maximum(lo, 0), np.minimum(hi, (W - 1, H - 1))], axis=1)  # (A * 2, 4)
     tops = np.full((len(jaws), 2), -np.inf)
-    seen = [w for w in windows if w[2] >= w[0] and w[3] >= w[1]]
-    if not seen:
-        return tops
-    U0, V0 = min(w[0] for w in seen), min(w[1] for w in seen)
-    U1, V1 = max(w[2] for w in seen), max(w[3] for w in seen)
-    covered = np.zeros((V1 - V0 + 1, U1 - U0 + 1), bool)  # the pixels of some window: the union's box, less the
-    for u0, v0, u1, v1 in seen:  # corners no column reaches (the middle, between one jaw's two fingers)
-        covered[v0 - V0:v1 - V0 + 1, u0 - U0:u1 - U0 + 1] = True
-    depth = frame.depth[V0:V1 + 1, U0:U1 + 1]
-    ok = covered & np.isfinite(depth) & (depth > 0)
-    vv, uu = np.nonzero(ok)  # in raster order
-    vv, uu = vv + V0, uu + U0
-    depth = depth[ok]
-    point_of_pixel = np.full(ok.shape, -1)  # the union window's pixels -> their point's index (-1: no depth)
-    point_of_pixel[ok] = np.arange(uu.size)
-    pts = backproject(np.column_stack([uu, vv]), depth, frame.K, frame.T_world_camera)
-    if approach is None:  # in the horizontal plane, as the recorded rows were computed
-        rel, heights = np.column_stack([pts[:, 0] - centre[0], pts[:, 1] - centre[1]]), pts[:, 2]
-    else:
-        rel, heights = pts - centre, pts @ up
-    for a, (jaw, side_axis) in enumerate(zip(jaws, side_axes, strict=True)):
-        jaw_, side_ = (jaw[:2], side_axis[:2]) if approach is None else (jaw, side_axis)
-        along, side = rel @ jaw_, np.abs(rel @ side_)
-        for s, sign in enumerate(SIGNS):
-            u0, v0, u1, v1 = windows[2 * a + s]
-            if u1 < u0 or v1 < v0:  # outside the image
-                continue
-            in_window = point_of_pixel[v0 - V0:v1 - V0 + 1, u0 - U0:u1 - U0 + 1].ravel()  # in raster order
-            in_window = in_window[in_window >= 0]
-            signed = sign * along[in_window]
-            inside = (signed >= inner) & (signed <= outer) & (side[in_window] <= across / 2)
-            if inside.any():
-                tops[a, s] = top_quantile(heights[in_window[inside]])
+    _window_tops(frame.depth, frame.K, frame.T_world_camera, np.asarray(centre, dtype=float), windows,
+                 np.asarray(jaws, dtype=float), side_axes, up, approach is None, inner, outer, across / 2, tops)
     return tops
 
 
@@ -105,12 +76,41 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                             a[0] * b[:, 1] - a[1] * b[:, 0]])
 
 
-def top_quantile(values: np.ndarray) -> float:
-    """np.percentile(values, TOP_QUANTILE) of a non-empty finite (N,) array, bit for bit (its linear method: the
-    two order statistics about (N - 1) q, interpolated as numpy does), at a tenth of its call overhead."""
-    virtual = (values.size - 1) * (TOP_QUANTILE / 100)
-    lo = int(np.floor(virtual))
-    hi = min(lo + 1, values.size - 1)
-    ordered = np.partition(values, (lo, hi))
-    a, b, gamma = ordered[lo], ordered[hi], virtual - lo
-    return float(b - (b - a) * (1 - gamma) if gamma >= 0.5 else a + (b - a) * gamma)
+@numba.njit(cache=True, nogil=True)
+def _window_tops(depth, K, T_world_camera, centre, windows, jaws, side_axes, up, horizontal, inner, outer,
+                 half_across, tops):
+    """Fill tops (A, 2) with each column's top: windows (2 A, 4) u0, v0, u1, v1 px (inclusive; the +jaw then
+    the -jaw finger of each jaw), jaws and side_axes (A, 3), up (3,).  A pixel's world point is
+    backproject's (planar depth along the pixel's ray, then T_world_camera); `horizontal`: the rectangle test in
+    the horizontal plane and the height its world z (straight down), else both along `up`."""
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    largest = 0
+    for w in range(windows.shape[0]):
+        largest = max(largest, (windows[w, 2] - windows[w, 0] + 1) * (windows[w, 3] - windows[w, 1] + 1))
+    heights = np.empty(max(largest, 1))
+    for w in range(windows.shape[0]):
+        a, sign = w // 2, 1.0 if w % 2 == 0 else -1.0
+        u0, v0, u1, v1 = windows[w, 0], windows[w, 1], windows[w, 2], windows[w, 3]
+        n = 0
+        ray_u = (np.arange(u0, u1 + 1) - cx) / fx  # the pixel's ray per unit planar depth, as backproject's
+        for v in range(v0, v1 + 1):
+            ray_v = (v - cy) / fy
+            for i in range(u1 - u0 + 1):
+                z = np.float64(depth[v, u0 + i])
+                if not (np.isfinite(z) and z > 0):
+                    continue
+                x_cam, y_cam = ray_u[i] * z, ray_v * z
+                px = R[0, 0] * x_cam + R[0, 1] * y_cam + R[0, 2] * z + t[0]
+                py = R[1, 0] * x_cam + R[1, 1] * y_cam + R[1, 2] * z + t[1]
+                pz = R[2, 0] * x_cam + R[2, 1] * y_cam + R[2, 2] * z + t[2]
+                rx, ry, rz = px - centre[0], py - centre[1], (0.0 if horizontal else pz - centre[2])
+                along = rx * jaws[a, 0] + ry * jaws[a, 1] + rz * jaws[a, 2]
+                side = abs(rx * side_axes[a, 0] + ry * side_axes[a, 1] + rz * side_axes[a, 2])
+                height = pz if horizontal else px * up[0] + py * up[1] + pz * up[2]
+                signed = sign * along
+                if signed >= inner and signed <= outer and side <= half_across:
+                    heights[n] = height
+                    n += 1
+        if n:
+            tops[a, w % 2] = quantile(heights[:n], TOP_QUANTILE)

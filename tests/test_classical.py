@@ -110,29 +110,49 @@ def test_classical_proposer_finds_every_part(settled_scene):
 
 
 def test_dropout_holes_are_filled_and_real_holes_kept():
-    from binpick.detector.classical.support import fill_dropout_holes
+    """filled_window fills a hole without depth, keeps a washer's hole (it shows the floor), returns the mask's box
+    one pixel wider (clipped at the image's edge) and reads only the window it is told holds the mask."""
+    from binpick.detector.classical.support import filled_window
 
     yy, xx = np.mgrid[0:40, 0:40]
     r = np.hypot(xx - 20, yy - 20)
     ring = (r >= 5) & (r <= 12)  # a washer: its hole shows the floor, with depth
     depth = np.full((40, 40), 0.68, np.float32)
-    np.testing.assert_array_equal(fill_dropout_holes(ring, depth), ring)
+    filled, window = filled_window(ring, depth)
+    assert window == (slice(7, 34), slice(7, 34))
+    np.testing.assert_array_equal(filled, ring[window])
     bar = (np.abs(xx - 20) <= 10) & (np.abs(yy - 20) <= 3)
     holey = bar.copy()
     holey[19:21, 14:16] = False  # the sensor lost these pixels: no depth there
     depth[19:21, 14:16] = 0.0
-    np.testing.assert_array_equal(fill_dropout_holes(holey, depth), bar)
+    filled, window = filled_window(holey, depth)
+    np.testing.assert_array_equal(filled, bar[window])
+    stray = holey.copy()
+    stray[0, 0] = True  # outside the window the caller names: not read
+    assert filled_window(stray, depth, within=(slice(16, 24), slice(10, 31)))[1] == window
+    edge = np.zeros((40, 40), bool)
+    edge[0:5, 30:40] = True
+    assert filled_window(edge, depth)[1] == (slice(0, 6), slice(29, 40))
 
 
-def test_top_quantile_is_numpys_percentile_bit_for_bit():
-    from binpick.detector.footprint import TOP_QUANTILE, top_quantile
+def test_the_compiled_order_statistics_are_numpys_bit_for_bit():
+    """quantile and median give np.percentile's and np.median's values exactly: odd and even sizes, ties, both
+    precisions for the median (quantile's are float64's: numpy interpolates float32 in float32), and NaN where a
+    value is NaN."""
+    from binpick.detector.footprint import TOP_QUANTILE
+    from binpick.detector.order_statistics import median, quantile
 
     rng = np.random.default_rng(0)
     for n in [*range(1, 120), 401, 4000]:
-        values = rng.normal(0.01, 0.003, n)
-        if n % 3 == 0:
-            values = np.round(values, 4)  # ties
-        assert top_quantile(values) == np.percentile(values, TOP_QUANTILE), n
+        for dtype in (np.float64, np.float32):
+            values = rng.normal(0.01, 0.003, n).astype(dtype)
+            if n % 3 == 0:
+                values = np.round(values, 4)  # ties
+            for q in (TOP_QUANTILE, 70.0, 0.0, 100.0) if dtype == np.float64 else ():
+                assert quantile(values, q) == np.percentile(values, q), (n, dtype, q)
+            assert median(values) == np.median(values), (n, dtype)
+    with_nan = np.array([0.1, np.nan, 0.3])
+    assert np.isnan(median(with_nan)) and np.isnan(quantile(with_nan, TOP_QUANTILE))
 
 
 def _column_top(frame, centre, jaw, sign, inner, outer, across):

@@ -71,6 +71,23 @@ def test_assigner_on_hand_made_boxes():
 def test_nms_known_answer():
     boxes = torch.tensor([[0, 0, 10, 10], [1, 1, 11, 11], [20, 20, 30, 30]], dtype=torch.float32)
     assert nms(boxes, torch.tensor([0.9, 0.8, 0.7]), 0.5).tolist() == [0, 2]
+    # IoU exactly at the threshold is suppressed only above it: [0, 0, 10, 10] and [0, 0, 10, 5] overlap by 0.5
+    halves = torch.tensor([[0, 0, 10, 10], [0, 0, 10, 5]], dtype=torch.float32)
+    assert nms(halves, torch.tensor([0.9, 0.8]), 0.5).tolist() == [0, 1]
+    assert nms(halves, torch.tensor([0.9, 0.8]), 0.49).tolist() == [0]
+
+
+def test_the_network_input_is_the_image_in_0_1_padded_to_32():
+    """Every 8-bit level maps to torch's own float32 level / 255; the padding is zeros."""
+    from binpick.detector.yolo.infer import network_input
+
+    levels = np.arange(256, dtype=np.uint8).reshape(16, 16, 1).repeat(3, axis=2)
+    levels[..., 1] = levels[..., 0].T  # channels kept apart
+    x = network_input(levels)
+    assert x.shape == (1, 3, 32, 32) and x.dtype == torch.float32
+    want = torch.from_numpy(levels).permute(2, 0, 1).float() / 255.0
+    assert torch.equal(x[0, :, :16, :16], want)
+    assert not x[0, :, 16:].any() and not x[0, :, :, 16:].any()
 
 
 def test_loss_falls_on_a_tiny_overfit_set():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import cv2
+import numba
 import numpy as np
 
 from binpick.sim.camera import backproject
@@ -29,13 +30,7 @@ def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int =
     if not fine.any():
         raise NoGraspError("the frame's depth points are all in a line: no support plane")
     normals[fine] /= norms[fine, None]
-    # Inliers of every hypothesis at once: one (N, 3) @ (3, 1) product per hypothesis, as a loop would take them
-    # (the differences formed coordinate by coordinate: broadcasting over rows of 3 costs 5x the arithmetic).
-    offsets = np.empty((iterations, len(pts), 3))
-    for k in range(3):
-        np.subtract(pts[None, :, k], a[:, k, None], out=offsets[..., k])
-    distances = offsets @ normals[:, :, None]  # (I, N, 1)
-    counts = np.where(fine, (np.abs(distances[..., 0]) < tol).sum(axis=1), -1)
+    counts = _inlier_counts(pts, a, normals, fine, tol)
     best = int(np.argmax(counts))  # the first of the largest sets
     n, d = normals[best], -float(normals[best] @ a[best])
     inliers = pts[np.abs(pts @ n + d) < tol]
@@ -47,8 +42,8 @@ def fit_support_plane(frame: Observation, samples: int = 3000, iterations: int =
     return n, -float(n @ centroid)
 
 
-def height_map(frame: Observation, plane: tuple[np.ndarray, float]) -> np.ndarray:
-    """(H, W) float height of every pixel's surface above the plane, m (NaN without depth).
+def height_map(frame: Observation, plane: tuple[np.ndarray, float], missing: float = np.nan) -> np.ndarray:
+    """(H, W) float height of every pixel's surface above the plane, m (`missing` without depth).
 
     With p_world = R z ray(u, v) + t: height = z (R^T n . ray) + (n . t + d), one multiply-add
     per pixel."""
@@ -58,28 +53,67 @@ def height_map(frame: Observation, plane: tuple[np.ndarray, float]) -> np.ndarra
     n_cam = R.T @ n
     along_u = n_cam[0] * (np.arange(W) - K[0, 2]) / K[0, 0]
     along_v = n_cam[1] * (np.arange(H) - K[1, 2]) / K[1, 1]
-    slope = along_v[:, None] + along_u[None, :] + n_cam[2]  # (R^T n) . ray per pixel
-    depth = frame.depth.astype(np.float64)
-    ok = np.isfinite(depth) & (depth > 0)
-    return np.where(ok, depth * slope + (float(n @ t) + d), np.nan)
+    return _heights(frame.depth, along_u, along_v, float(n_cam[2]), float(n @ t) + d, float(missing))
 
 
-def fill_dropout_holes(mask: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """The mask with every hole that is only missing depth filled: a sensor's dropouts (at depth edges, on
-    shiny steel) leave holes in a part's mask that are not the part's own (a washer's hole shows the floor
-    below it, with depth).  mask: (H, W) bool; depth: (H, W) m, 0 or non-finite where missing."""
-    out = mask.copy()
-    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+@numba.njit(cache=True, nogil=True)
+def _heights(depth, along_u, along_v, along_z, offset, missing):
+    """height_map's per-pixel multiply-add: (along_v[r] + along_u[c] + along_z) z + offset where the (H, W) depth
+    z has a reading, else `missing`."""
+    out = np.empty(depth.shape)
+    for r in range(depth.shape[0]):
+        for c in range(depth.shape[1]):
+            z = np.float64(depth[r, c])
+            out[r, c] = z * (along_v[r] + along_u[c] + along_z) + offset if np.isfinite(z) and z > 0 else missing
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _inlier_counts(points, anchors, normals, fine, tol):
+    """For each plane hypothesis i (through anchors (I, 3) with unit normals (I, 3)), how many of the (N, 3)
+    points lie within tol (m) of it; -1 where fine[i] is False (three points in a line, no normal)."""
+    counts = np.full(anchors.shape[0], -1)
+    for i in range(anchors.shape[0]):
+        if not fine[i]:
+            continue
+        ax, ay, az = anchors[i, 0], anchors[i, 1], anchors[i, 2]
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        inside = 0
+        for j in range(points.shape[0]):
+            if abs((points[j, 0] - ax) * nx + (points[j, 1] - ay) * ny + (points[j, 2] - az) * nz) < tol:
+                inside += 1
+        counts[i] = inside
+    return counts
+
+
+def mask_bounds(mask: np.ndarray, within: tuple[slice, slice] | None = None) -> tuple[int, int, int, int]:
+    """cv2.boundingRect of a (H, W) bool mask, x, y, w, h px (all 0 for an empty mask), reading only the image
+    window `within` (rows, columns slices) where it is known to hold every pixel of the mask."""
+    if within is None:
+        return cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask[within]).view(np.uint8))
+    return (x + (within[1].start or 0), y + (within[0].start or 0), w, h) if w else (0, 0, 0, 0)
+
+
+def filled_window(mask: np.ndarray, depth: np.ndarray,
+                  within: tuple[slice, slice] | None = None) -> tuple[np.ndarray, tuple[slice, slice]]:
+    """A part's mask with every hole that is only missing depth filled, in its box one pixel wider on every side
+    (clipped to the image): a sensor's dropouts (at depth edges, on shiny steel) leave holes in a part's mask that
+    are not the part's own (a washer's hole shows the floor below it, with depth).  The holes filled lie inside
+    the mask's box.  mask: (H, W) bool, not empty; depth: (H, W) m, 0 or non-finite where missing; within: the
+    image window holding every pixel of the mask, as for mask_bounds (None: anywhere).  Returns the filled
+    window's mask (h, w) bool and the window, (rows, columns) slices of the image."""
+    x, y, w, h = mask_bounds(mask, within)
     if not w:
-        return out
-    H, W = mask.shape  # a hole lies inside the mask's box: work in it, one pixel wider on every side
-    y0, y1, x0, x1 = max(y - 1, 0), min(y + h + 1, H), max(x - 1, 0), min(x + w + 1, W)
-    box = out[y0:y1, x0:x1]
+        raise NoGraspError("an empty mask has no box to fill holes in")
+    H, W = mask.shape
+    window = slice(max(y - 1, 0), min(y + h + 1, H)), slice(max(x - 1, 0), min(x + w + 1, W))
+    box = mask[window].copy()
     n, labels = cv2.connectedComponents((~box).astype(np.uint8), connectivity=4)  # label 0: the mask itself
-    sub = depth[y0:y1, x0:x1]
+    sub = depth[window]
     with_depth = np.bincount(labels.ravel(), weights=(np.isfinite(sub) & (sub > 0)).ravel(), minlength=n)
     dropout = with_depth == 0  # regions without a single depth reading
     dropout[0] = False
     dropout[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False  # the part's outside
     box |= dropout[labels]
-    return out
+    return box, window
