@@ -12,7 +12,6 @@ import numba
 import numpy as np
 
 from binpick.detector.order_statistics import quantile
-from binpick.sim.camera import project
 from binpick.sim.observation import Observation
 from binpick.sim.robot import PALM_ABOVE_TIP_M, PALM_M
 
@@ -51,29 +50,47 @@ def column_tops_many(frame: Observation, centre: np.ndarray, jaws: np.ndarray, i
     """column_tops for several jaw axes about one centre: (A, 2) tops (+jaw finger, -jaw finger) for jaws (A, 3).
 
     Each column lifts the depth pixels of its own window (the bounding box of its prism, COLUMN_HEIGHT tall, in
-    the image) to world points and keeps those inside its rectangle (_window_tops, compiled)."""
+    the image) to world points and keeps those inside its rectangle (compiled: _windows, _window_tops)."""
     up = np.array([0.0, 0.0, 1.0]) if approach is None else -np.asarray(approach, dtype=float)
-    H, W = frame.shape
-    side_axes = _cross(up, jaws)  # (A, 3)
-    signs = np.array(SIGNS)[None, :, None, None]
-    along = np.array([inner, inner, outer, outer])[None, None, :, None]
-    across_ = np.array([-across / 2, across / 2, -across / 2, across / 2])[None, None, :, None]
-    feet = centre + signs * along * jaws[:, None, None, :] + across_ * side_axes[:, None, None, :]  # (A, 2, 4, 3)
-    corners = np.concatenate([feet, feet + COLUMN_HEIGHT * up], axis=2).reshape(-1, 3)
-    uv, _ = project(corners, frame.K, frame.T_world_camera)
-    uv = uv.reshape(-1, 8, 2)  # the image corners of each column's prism, (A * 2, 8, 2)
-    lo, hi = np.floor(uv.min(axis=1)).astype(int), np.ceil(uv.max(axis=1)).astype(int)
-    windows = np.concatenate([np.maximum(lo, 0), np.minimum(hi, (W - 1, H - 1))], axis=1)  # (A * 2, 4)
+    centre, jaws = np.asarray(centre, dtype=float), np.asarray(jaws, dtype=float)
+    side_axes = np.empty_like(jaws)
+    side_axes[:, 0] = up[1] * jaws[:, 2] - up[2] * jaws[:, 1]  # up x jaw, as np.cross forms it
+    side_axes[:, 1] = up[2] * jaws[:, 0] - up[0] * jaws[:, 2]
+    side_axes[:, 2] = up[0] * jaws[:, 1] - up[1] * jaws[:, 0]
+    windows = _windows(frame.K, frame.T_world_camera, centre, jaws, side_axes, up, inner, outer, across, *frame.shape)
     tops = np.full((len(jaws), 2), -np.inf)
-    _window_tops(frame.depth, frame.K, frame.T_world_camera, np.asarray(centre, dtype=float), windows,
-                 np.asarray(jaws, dtype=float), side_axes, up, approach is None, inner, outer, across / 2, tops)
+    _window_tops(frame.depth, frame.K, frame.T_world_camera, centre, windows, jaws, side_axes, up, approach is None,
+                 inner, outer, across / 2, tops)
     return tops
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.cross of a (3,) with each row of b (N, 3), the same products and differences, without its overhead."""
-    return np.column_stack([a[1] * b[:, 2] - a[2] * b[:, 1], a[2] * b[:, 0] - a[0] * b[:, 2],
-                            a[0] * b[:, 1] - a[1] * b[:, 0]])
+@numba.njit(cache=True, nogil=True)
+def _windows(K, T_world_camera, centre, jaws, side_axes, up, inner, outer, across, H, W):
+    """(2 A, 4) int image windows u0, v0, u1, v1 px (inclusive, clipped to the (H, W) image; u1 < u0 or v1 < v0:
+    none) of the columns of jaws (A, 3): each the bounding box of the projections of its prism's 8 corners, its
+    4 feet (inner to outer along +-jaw, +-across / 2 along side_axes (A, 3)) and those COLUMN_HEIGHT along up."""
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    windows = np.empty((2 * jaws.shape[0], 4), np.int64)
+    p, cam = np.empty(3), np.empty(3)
+    for a in range(jaws.shape[0]):
+        for s in range(2):
+            sign = SIGNS[s]
+            u_lo, v_lo, u_hi, v_hi = np.inf, np.inf, -np.inf, -np.inf
+            for corner in range(8):
+                along = inner if corner % 4 < 2 else outer
+                side = across / 2 if corner % 2 else -across / 2
+                lift = COLUMN_HEIGHT if corner >= 4 else 0.0
+                for k in range(3):
+                    p[k] = centre[k] + sign * along * jaws[a, k] + side * side_axes[a, k] + lift * up[k] - t[k]
+                for j in range(3):
+                    cam[j] = p[0] * R[0, j] + p[1] * R[1, j] + p[2] * R[2, j]
+                u, v = cam[0] / cam[2] * K[0, 0] + K[0, 2], cam[1] / cam[2] * K[1, 1] + K[1, 2]
+                u_lo, v_lo, u_hi, v_hi = min(u_lo, u), min(v_lo, v), max(u_hi, u), max(v_hi, v)
+            windows[2 * a + s, 0] = max(int(np.floor(u_lo)), 0)
+            windows[2 * a + s, 1] = max(int(np.floor(v_lo)), 0)
+            windows[2 * a + s, 2] = min(int(np.ceil(u_hi)), W - 1)
+            windows[2 * a + s, 3] = min(int(np.ceil(v_hi)), H - 1)
+    return windows
 
 
 @numba.njit(cache=True, nogil=True)
