@@ -136,9 +136,9 @@ def test_dropout_holes_are_filled_and_real_holes_kept():
 
 
 def test_the_compiled_order_statistics_are_numpys_bit_for_bit():
-    """quantile and median give np.percentile's and np.median's values exactly: odd and even sizes, ties, both
-    precisions for the median (quantile's are float64's: numpy interpolates float32 in float32), and NaN where a
-    value is NaN."""
+    """quantile and median give np.percentile's and np.median's values exactly: odd and even sizes, ties, sorted
+    and constant arrays (quickselect's hard cases), both precisions for the median (quantile's are float64's:
+    numpy interpolates float32 in float32), and NaN where a value is NaN."""
     from binpick.detector.footprint import TOP_QUANTILE
     from binpick.detector.order_statistics import median, quantile
 
@@ -148,6 +148,8 @@ def test_the_compiled_order_statistics_are_numpys_bit_for_bit():
             values = rng.normal(0.01, 0.003, n).astype(dtype)
             if n % 3 == 0:
                 values = np.round(values, 4)  # ties
+            elif n % 5 == 0:
+                values = np.sort(values) if n % 2 else np.full(n, dtype(0.01))  # sorted, all equal
             for q in (TOP_QUANTILE, 70.0, 0.0, 100.0) if dtype == np.float64 else ():
                 assert quantile(values, q) == np.percentile(values, q), (n, dtype, q)
             assert median(values) == np.median(values), (n, dtype)
