@@ -107,7 +107,7 @@ def _window_tops(depth, K, T_world_camera, centre, windows, jaws, side_axes, up,
         largest = max(largest, (windows[w, 2] - windows[w, 0] + 1) * (windows[w, 3] - windows[w, 1] + 1))
     heights = np.empty(max(largest, 1))
     for w in range(windows.shape[0]):
-        a, sign = w // 2, 1.0 if w % 2 == 0 else -1.0
+        a, sign = w // 2, SIGNS[w % 2]
         u0, v0, u1, v1 = windows[w, 0], windows[w, 1], windows[w, 2], windows[w, 3]
         n = 0
         ray_u = (np.arange(u0, u1 + 1) - cx) / fx  # the pixel's ray per unit planar depth, as backproject's
