@@ -6,26 +6,42 @@ machine's speed wanders between runs; alternating spreads that over both).  The 
     git worktree add /tmp/before COMMIT_BEFORE
     mkdir -p /tmp/bp_before && ln -sfn /tmp/before /tmp/bp_before/binpick
 
-The scripts beside the shipped measurements (docs/results/bench-*/*_ab.py) are built on it."""
+The scripts beside the shipped measurements (docs/results/bench-*/*_ab.py) are built on it; a check that compares
+one module's outputs call by call loads the commit before's copy with before_module."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 BEFORE_PATH = "/tmp/bp_before"
 
 
+def environment(before: bool) -> dict:
+    """The environment a measuring process runs in: offscreen EGL, and `import binpick` finding the commit before
+    where `before`, else this tree."""
+    return dict(os.environ, MUJOCO_GL="egl", **({"PYTHONPATH": BEFORE_PATH} if before else {}))
+
+
+def before_module(relative: str) -> ModuleType:
+    """One module of the commit before, loaded from its worktree's file `relative` to the package (e.g.
+    "detector/footprint.py"), beside this tree's own (its imports of binpick are this tree's)."""
+    spec = importlib.util.spec_from_file_location("before", Path(BEFORE_PATH) / "binpick" / relative)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def measure(code: str, before: bool):
     """The figures `code` prints (its last line of output, JSON), run on the commit before or on this tree."""
-    env = dict(os.environ, MUJOCO_GL="egl")
-    if before:
-        env["PYTHONPATH"] = BEFORE_PATH
-    text = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    text = subprocess.run([sys.executable, "-c", code], env=environment(before), capture_output=True, text=True,
+                          check=True).stdout
     return json.loads(text.strip().splitlines()[-1])
 
 

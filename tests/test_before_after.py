@@ -18,3 +18,14 @@ def test_rounds_alternate_the_commit_before_and_this_tree(tmp_path, monkeypatch,
     assert all(runs[k]["where"].startswith(str(tmp_path)) for k in ("before1", "before2"))
     assert not any(runs[k]["where"].startswith(str(tmp_path)) for k in ("after1", "after2"))
     assert capsys.readouterr().out.splitlines()[0].startswith("before 1 {'where'")
+
+
+def test_a_module_of_the_commit_before_loads_from_its_tree(tmp_path, monkeypatch):
+    here = os.path.dirname(os.path.dirname(os.path.realpath(before_after.__file__)))
+    (tmp_path / "binpick").symlink_to(here)
+    monkeypatch.setattr(before_after, "BEFORE_PATH", str(tmp_path))
+    module = before_after.before_module("sim/errors.py")
+    assert module.__file__ == str(tmp_path / "binpick" / "sim" / "errors.py") and hasattr(module, "ConfigError")
+    assert before_after.environment(True)["PYTHONPATH"] == str(tmp_path)
+    assert before_after.environment(False).get("PYTHONPATH") == os.environ.get("PYTHONPATH")
+    assert before_after.environment(False)["MUJOCO_GL"] == "egl"

@@ -41,14 +41,13 @@ def dump(path: str) -> None:
 
 
 def main() -> None:
-    from binpick.experiments.before_after import BEFORE_PATH
+    from binpick.experiments.before_after import environment
 
     with tempfile.TemporaryDirectory() as tmp:
         results = {}
         for which in ("before", "after"):
-            env = dict(os.environ, MUJOCO_GL="egl", **({"PYTHONPATH": BEFORE_PATH} if which == "before" else {}))
             path = os.path.join(tmp, which)
-            subprocess.run([sys.executable, __file__, "--dump", path], env=env, check=True)
+            subprocess.run([sys.executable, __file__, "--dump", path], env=environment(which == "before"), check=True)
             with open(path, "rb") as f:
                 results[which] = pickle.load(f)
     before, after = results["before"], results["after"]

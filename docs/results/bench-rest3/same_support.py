@@ -4,23 +4,19 @@ planes and height maps compared bit for bit, then both timed, alternating.
 
     python docs/results/bench-rest3/same_support.py > docs/results/bench-rest3/same_support.txt"""
 
-import importlib.util
 import time
-from pathlib import Path
 
 import numpy as np
 
 from binpick.detector.classical import support
-from binpick.experiments.before_after import BEFORE_PATH
+from binpick.experiments.before_after import before_module
 from binpick.experiments.proposer_bench import _frames
 
 SCENES = ["bin-v0", "bin-dense-v0", "conveyor-v0", "fixture-v0", "heap-v0", "bits-v0", "household-v0"]
 
 
 def main() -> None:
-    spec = importlib.util.spec_from_file_location("before", Path(BEFORE_PATH) / "binpick/detector/classical/support.py")
-    before = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(before)
+    before = before_module("detector/classical/support.py")
     frames = [frame for scene in SCENES for frame in _frames(scene, 3)]
     planes = maps = total = 0
     for frame in frames:

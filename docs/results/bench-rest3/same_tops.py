@@ -5,16 +5,14 @@ the jaws made orthogonal to it); then both timed on yolov8-n's dense-pile calls,
 
     python docs/results/bench-rest3/same_tops.py > docs/results/bench-rest3/same_tops.txt"""
 
-import importlib.util
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from binpick.detector import classical_proposer, footprint
 from binpick.detector.proposer import make_proposer
-from binpick.experiments.before_after import BEFORE_PATH
+from binpick.experiments.before_after import before_module
 from binpick.experiments.proposer_bench import _frames
 
 RECORDED_DENSE: list[int] = []  # the number of calls recorded after each proposer, the first yolov8-n's
@@ -24,9 +22,7 @@ RUNS = [("bin-dense-v0", ["yolov8-n", "classical"]), ("bin-v0", ["classical", "y
 
 def main() -> None:
     torch.set_grad_enabled(False)
-    spec = importlib.util.spec_from_file_location("before", Path(BEFORE_PATH) / "binpick/detector/footprint.py")
-    before = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(before)
+    before = before_module("detector/footprint.py")
     calls = []
 
     def record(*args, **kwargs):
