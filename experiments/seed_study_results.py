@@ -21,6 +21,7 @@ from binpick.sim import files
 METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small", "center_error_px": "centre error, px",
            "at_threshold.precision": "precision", "at_threshold.recall": "recall", "at_threshold.f1": "F1"}
 LOWER_IS_BETTER = {"center_error_px"}  # of the proposals matched to a part (IoU >= 0.5), mean over the test set
+RANGE = {"center_error_px": (0.0, math.inf)}  # what a metric can be; every other one is a fraction, in [0, 1]
 FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights are best.pt
 LATE_EPOCHS = 5
 
@@ -45,9 +46,11 @@ def training_summary(log_csv: Path, epochs: int) -> dict:
             "val": {k: float(rows[best][k]) for k in METRICS if k in rows[best]}, "stopped_early": len(rows) < epochs}
 
 
-def mean_interval(values: list[float | None]) -> dict | None:
-    """Mean of per-seed values and its 95% t interval (None for one value); None values (a metric a test set
-    cannot give, such as AP_small without small parts) are left out, and with them all, the result is None."""
+def mean_interval(values: list[float | None], bounds: tuple[float, float] = (-math.inf, math.inf)) -> dict | None:
+    """Mean of per-seed values and its 95% t interval (None for one value), cut to `bounds`, what the metric can
+    be (with two or three seeds t's interval of a recall near 1 reaches past 1; the mean cannot, so the cut
+    interval covers it as often); None values (a metric a test set cannot give, such as AP_small without small
+    parts) are left out, and with them all, the result is None."""
     x = np.asarray([v for v in values if v is not None], float)
     if not len(x):
         return None
@@ -56,7 +59,7 @@ def mean_interval(values: list[float | None]) -> dict | None:
         return {"n": n, "mean": mean, "sd": None, "ci95": None}
     sd = float(x.std(ddof=1))
     half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
-    return {"n": n, "mean": mean, "sd": sd, "ci95": [mean - half, mean + half]}
+    return {"n": n, "mean": mean, "sd": sd, "ci95": [max(bounds[0], mean - half), min(bounds[1], mean + half)]}
 
 
 def welch_difference(a: list[float | None], b: list[float | None], lower_is_better: bool = False) -> dict | None:
@@ -101,7 +104,8 @@ def study_results(spec: SeedStudySpec, out: Path) -> dict:
                 tests[Path(t).name] = {k: _metric(m, k) for k in METRICS}
             seeds[seed] = {"training": training_summary(log, epochs), "tests": tests}
         best_seed = max(seeds, key=lambda s: seeds[s]["training"]["val_fitness"]) if seeds else None
-        summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()]) for k in METRICS}
+        summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()], RANGE.get(k, (0.0, 1.0)))
+                       for k in METRICS}
                    for t in (Path(t).name for t in spec.tests)} if seeds else {}
         variants[v.name] = {"seeds": seeds, "best_seed": best_seed, "summary": summary}
     comparisons = []

@@ -38,6 +38,8 @@ def test_mean_interval_and_welch_match_the_textbook():
     half = stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3)  # sd 1
     assert s["mean"] == 2.0 and s["sd"] == 1.0 and np.allclose(s["ci95"], [2 - half, 2 + half])
     assert mean_interval([0.5])["ci95"] is None
+    near_one = mean_interval([0.857, 0.898])  # two seeds' recall: t(0.975, 1) = 12.7 reaches past 1
+    assert near_one["ci95"][1] > 1 and mean_interval([0.857, 0.898], (0.0, 1.0))["ci95"] == [near_one["ci95"][0], 1.0]
     a, b = [0.90, 0.92, 0.91], [0.80, 0.86, 0.83]
     d = welch_difference(a, b)
     assert np.isclose(d["p"], stats.ttest_ind(a, b, equal_var=False).pvalue)
@@ -115,6 +117,8 @@ def test_study_trains_every_seed_evaluates_and_resumes(tmp_path):
             values = [x for x in (v["seeds"][s]["tests"]["test"][metric] for s in (0, 1)) if x is not None]
             got = v["summary"]["test"][metric]
             assert (got is None) if not values else np.isclose(got["mean"], np.mean(values))
+            if got and got["ci95"]:  # near 0 at one epoch: two seeds' t interval reaches below what it can be
+                assert got["ci95"][0] >= 0 and (metric == "center_error_px" or got["ci95"][1] <= 1)
         recorded = json.loads((out / "eval" / name / "seed1" / "test" / "metrics.json").read_text())
         assert recorded["proposer_recipe"].startswith("1 epochs")  # the eval ran the study's own weights
     assert [c["test"] for c in summary["comparisons"]] == ["test"]
