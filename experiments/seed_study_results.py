@@ -47,10 +47,9 @@ def training_summary(log_csv: Path, epochs: int) -> dict:
 
 
 def mean_interval(values: list[float | None], bounds: tuple[float, float] = (-math.inf, math.inf)) -> dict | None:
-    """Mean of per-seed values and its 95% t interval (None for one value), cut to `bounds`, what the metric can
-    be (with two or three seeds t's interval of a recall near 1 reaches past 1; the mean cannot, so the cut
-    interval covers it as often); None values (a metric a test set cannot give, such as AP_small without small
-    parts) are left out, and with them all, the result is None."""
+    """Mean of per-seed values and its 95% t interval (None for one value), cut to `bounds`, the range the metric
+    can take (the true mean lies inside it, so the cut interval covers it as often); None values (a metric a test
+    set cannot give, such as AP_small without small parts) are left out, and with them all, the result is None."""
     x = np.asarray([v for v in values if v is not None], float)
     if not len(x):
         return None
