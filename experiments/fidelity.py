@@ -50,7 +50,7 @@ from scipy import stats
 
 from binpick.experiments import results
 from binpick.experiments.metrics import wilson_interval
-from binpick.experiments.paired import ALPHA, paired_comparison
+from binpick.experiments.paired import ALPHA, p_text, paired_comparison
 from binpick.experiments.report import markdown_table
 from binpick.experiments.seed_study_results import mean_interval, study_results, welch_difference
 from binpick.experiments.seed_study_spec import read_study_spec
@@ -287,7 +287,7 @@ def _figure(claim: dict, m: dict) -> str:
         unit_n = m.get("unit_n", "")
         text += f", {m['n']} {unit_n.removesuffix('s') if m['n'] == 1 else unit_n}".rstrip()
     if m.get("p") is not None:
-        text += f", p = {m['p']:.3f}"
+        text += f", {p_text(m['p'], named=True)}"
     return text
 
 

@@ -16,6 +16,14 @@ from binpick.sim.errors import ConfigError
 ALPHA = 0.05  # McNemar's two-sided level, the interval's 95%
 
 
+def p_text(p: float, named: bool = False) -> str:
+    """A p-value for a table, to three decimals and "< 0.001" below them (not "0.000"); named: "p = 0.012",
+    "p < 0.001"."""
+    if p < 0.001:
+        return "p < 0.001" if named else "< 0.001"
+    return f"p = {p:.3f}" if named else f"{p:.3f}"
+
+
 def paired_comparison(rows_a: list[dict], rows_b: list[dict]) -> dict:
     """A against B over the trials both ran (matched by trial index and seed).
 

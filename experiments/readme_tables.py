@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from binpick.experiments.metrics import wilson_interval
-from binpick.experiments.paired import paired_comparison
+from binpick.experiments.paired import p_text, paired_comparison
 from binpick.experiments.report import _name, at_threshold_rows, markdown_table, sorting_rows, trial_run
 from binpick.experiments.results import run_rows
 from binpick.sim.errors import ConfigError
@@ -129,7 +129,7 @@ def pairs(runs: list[dict]) -> str:
             verdict = {"A better": f"{name_a} better", "B better": f"{name_b} better"}.get(c["verdict"],
                                                                                             "inconclusive")
             rows.append([f"`{a['setting'] if same else scene}`", name_a, name_b, c["n"], f"{100 * c['diff']:+.1f} pts",
-                         f"{100 * lo:+.1f} to {100 * hi:+.1f}", f"{c['mcnemar_p']:.3f}", verdict])
+                         f"{100 * lo:+.1f} to {100 * hi:+.1f}", p_text(c['mcnemar_p']), verdict])
     return markdown_table(head, rows)
 
 

@@ -76,6 +76,14 @@ def test_paired_comparison_matches_hand_counts_and_says_inconclusive():
         paired_comparison(a, [{"trial": 0, "seed": 1, "success": True}])
 
 
+def test_a_p_value_under_a_thousandth_is_not_printed_as_zero():
+    from binpick.experiments.paired import p_text
+
+    assert p_text(0.00014) == "< 0.001" and p_text(0.00014, named=True) == "p < 0.001"
+    assert p_text(0.0042) == "0.004" and p_text(0.0042, named=True) == "p = 0.004"
+    assert p_text(0.001) == "0.001" and p_text(1.0) == "1.000"
+
+
 def test_atomic_writes_leave_the_old_file_or_the_new_one_and_name_the_path(tmp_path):
     from binpick.sim.files import write_text_atomic
 
