@@ -21,7 +21,7 @@ from binpick.sim import files
 METRICS = {"map50": "mAP50", "map50_95": "mAP50-95", "ap_small": "AP_small", "center_error_px": "centre error, px",
            "at_threshold.precision": "precision", "at_threshold.recall": "recall", "at_threshold.f1": "F1"}
 LOWER_IS_BETTER = {"center_error_px"}  # of the proposals matched to a part (IoU >= 0.5), mean over the test set
-RANGE = {"center_error_px": (0.0, math.inf)}  # what a metric can be; every other one is a fraction, in [0, 1]
+RANGE = {k: (0.0, math.inf) if k == "center_error_px" else (0.0, 1.0) for k in METRICS}  # the rest are fractions
 FITNESS = {"map50": 0.1, "map50_95": 0.9}  # train.py's: which epoch's weights are best.pt
 LATE_EPOCHS = 5
 
@@ -103,7 +103,7 @@ def study_results(spec: SeedStudySpec, out: Path) -> dict:
                 tests[Path(t).name] = {k: _metric(m, k) for k in METRICS}
             seeds[seed] = {"training": training_summary(log, epochs), "tests": tests}
         best_seed = max(seeds, key=lambda s: seeds[s]["training"]["val_fitness"]) if seeds else None
-        summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()], RANGE.get(k, (0.0, 1.0)))
+        summary = {t: {k: mean_interval([s["tests"][t][k] for s in seeds.values()], RANGE[k])
                        for k in METRICS}
                    for t in (Path(t).name for t in spec.tests)} if seeds else {}
         variants[v.name] = {"seeds": seeds, "best_seed": best_seed, "summary": summary}
